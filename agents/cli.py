@@ -1,0 +1,42 @@
+"""The ``towfish`` command line: one subcommand per module of :mod:`agents`.
+
+Each subcommand module defines ``add_arguments(parser)`` and ``run(args) -> int``; the CLI only
+wires them, so the modules stay usable as ``python -m agents.<name>`` too.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+SUBCOMMANDS = {
+    "demo": ("agents.demo", "short demo: passive fish and LQR at 0.5 and 3 m/s"),
+    "train": ("agents.train", "train a PPO/SAC agent from a YAML config"),
+    "evaluate": ("agents.evaluate", "evaluate LQR and learned policies on the scenario suite"),
+    "paper-figures": ("agents.paper_figures", "reproduce the paper's Figs 4-7 with the LQR"),
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="towfish", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    for name, (module_name, help_text) in SUBCOMMANDS.items():
+        try:
+            module = importlib.import_module(module_name)
+        except ModuleNotFoundError as exc:
+            if exc.name != module_name:
+                raise
+            continue  # subcommand not shipped in this build
+        module.add_arguments(sub.add_parser(name, help=help_text, description=help_text))
+        sub.choices[name].set_defaults(_module=module)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    return int(args._module.run(args) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

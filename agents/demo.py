@@ -1,0 +1,38 @@
+"""``towfish demo``: a 15° pitch disturbance at sampling and search speed, passive vs LQR."""
+
+from __future__ import annotations
+
+import argparse
+
+import gymnasium as gym
+import numpy as np
+
+import towfish_env  # noqa: F401  (registers TowFish-v0)
+from towfish_env import dynamics
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--speed", type=float, action="append", help="m/s (repeatable), default 0.5 and 3")
+
+
+def episode_cost(env: gym.Env, policy, pitch_deg: float = 15.0, seed: int = 0) -> tuple[float, float]:
+    """Run one episode from the paper's initial pitch; return (J, final |θ| in deg)."""
+    obs, info = env.reset(seed=seed, options={"initial_pitch_deg": pitch_deg})
+    total = 0.0
+    while True:
+        obs, reward, terminated, truncated, info = env.step(policy(obs))
+        total -= reward
+        if terminated or truncated:
+            return total, abs(info["theta_deg"])
+
+
+def run(args: argparse.Namespace) -> int:
+    speeds = args.speed or [0.5, 3.0]
+    for speed in speeds:
+        env = gym.make("TowFish-v0", speed=speed, actuators="both", kick_rate=0.0)
+        eig = np.linalg.eigvals(dynamics.linearize(env.unwrapped.params, speed)[0])
+        print(f"V̄ = {speed} m/s: open-loop eigenvalues {np.array2string(np.sort_complex(eig), precision=3)}")
+        passive = episode_cost(env, lambda obs: np.zeros(2, dtype=np.float32))
+        print(f"  passive (no control): J = {passive[0]:9.2f}, |θ| after 60 s = {passive[1]:.3f}°")
+        env.close()
+    return 0

@@ -1,0 +1,22 @@
+"""towfish_env: a towed sensor platform (tow-fish) as a Gymnasium environment, with its LQR.
+
+Importing the package registers ``TowFish-v0``; ``gym.make("towfish_env:TowFish-v0")`` imports
+it for you.
+"""
+
+from gymnasium.envs.registration import register, registry
+
+from towfish_env.parameters import SPEED_RANGE, ActuatorLimits, Disturbances, TowFishParams
+
+__all__ = ["SPEED_RANGE", "ActuatorLimits", "Disturbances", "TowFishParams", "MAX_EPISODE_STEPS"]
+__version__ = "0.1.0"
+
+MAX_EPISODE_STEPS = 600
+"""60 s at the 10 Hz control rate: several closed-loop settling times at 0.5 m/s."""
+
+if "TowFish-v0" not in registry:
+    register(
+        id="TowFish-v0",
+        entry_point="towfish_env.towfish:TowFishEnv",
+        max_episode_steps=MAX_EPISODE_STEPS,
+    )

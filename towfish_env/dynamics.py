@@ -1,0 +1,526 @@
+r"""Longitudinal tow-fish dynamics: pure functions of arrays and floats, no gymnasium.
+
+State ``x = [b3, θ, Ω2, v1 − V̄, v3, r1, ṙ1]`` (m, rad, rad/s, m/s, m/s, m, m/s) in body axes at
+the centre of buoyancy (1 forward, 3 down, θ nose-up, b3 depth positive down). Inputs: the
+applied stern-plane angle δS (rad) and the moving-mass actuator force u_m̄ (N).
+
+Equations (Kirchhoff's equations for body + fluid + point mass, the İ·ẇ term moved right), with
+generalized velocity w = (Ω2, v1, v3, ṙ1) and momentum p = 𝕀(r1) w::
+
+    𝕀(r1) = [[J + m̄(γ² + r1²), m̄γ, −m̄ r1, m̄γ],
+             [m̄γ,              m1,   0,    m̄ ],
+             [−m̄ r1,           0,    m3,   0  ],
+             [m̄γ,              m̄,    0,    m̄ ]]
+
+    𝕀 ẇ = [ −m̄ r1 (2ṙ1 + v1) Ω2 + (m3 − m1) v1 v3 − m̄γ Ω2 v3 − m̄g(r1 cos θ + γ sin θ)
+              + T_tail − ½ F̄ l sin β,
+            −(m3 v3 − m̄ r1 Ω2) Ω2 + F1_body + F1_tail + F̄ cos β,
+            (m1 v1 + 2 m̄ ṙ1) Ω2 + m̄γ Ω2² + F3_body + F3_tail + F̄ sin β,
+            m̄ (r1 Ω2 − v3) Ω2 − m̄g sin θ + u_m̄ − k r1 − b ṙ1 ]
+
+    ḃ3 = −v1 sin θ + v3 cos θ,   θ̇ = Ω2,   β = θ − atan(b3_nose / L),  b3_nose = b3 − ½ l sin θ.
+
+The ``as_printed`` switch drops the three terms the paper's print omits (the m̄γ coupling in
+𝕀 and its two Coriolis terms, gravity along the rail) and flips the cable-torque sign.
+
+Kernels are written once as plain Python on floats (``register_jitable``): numba compiles them
+for the simulation loops, and the same source runs in plain Python on complex numbers for the
+complex-step Jacobians of :func:`linearize`. The single env and the batched env call the same
+compiled :func:`step_batch`, so they share physics to the last bit.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, NamedTuple
+
+import numpy as np
+from numba import njit
+from numba.extending import register_jitable
+
+if TYPE_CHECKING:
+    from towfish_env.parameters import ActuatorLimits, TowFishParams
+
+STATE_NAMES = ("b3", "theta", "omega2", "dv1", "v3", "r1", "r1_dot")
+STATE_UNITS = ("m", "rad", "rad/s", "m/s", "m/s", "m", "m/s")
+INPUT_NAMES = ("delta_s", "u_mbar")
+N_STATE = 7
+N_INPUT = 2
+
+# Indices into the packed parameter vector read by the kernels.
+(
+    P_L,
+    P_CABLE_L,
+    P_RHO,
+    P_G,
+    P_MBAR,
+    P_GAMMA,
+    P_M1,
+    P_M3,
+    P_J,
+    P_K,
+    P_B,
+    P_S_BODY,
+    P_CD0_BODY,
+    P_CLA_BODY,
+    P_EPS_BODY,
+    P_S_TAIL,
+    P_CD0_TAIL,
+    P_CLA_TAIL,
+    P_EPS_TAIL,
+    P_VISCOUS,
+    P_TAIL_DAMPING,
+    P_SLIP_INERTIA,
+    P_SLIP_RAIL_GRAVITY,
+    P_CABLE_TORQUE_SIGN,
+    P_RAIL_MAX,
+    P_FIN_RATE,
+    P_FIN_TAU,
+    N_PARAMS,
+) = range(28)
+
+
+def pack_parameters(params: TowFishParams, limits: ActuatorLimits | None = None) -> np.ndarray:
+    """Pack derived physical parameters and the in-kernel limits into a float64 vector."""
+    p = np.zeros(N_PARAMS)
+    p[P_L] = params.length
+    p[P_CABLE_L] = params.cable_length
+    p[P_RHO] = params.rho
+    p[P_G] = params.gravity
+    p[P_MBAR] = params.moving_mass
+    p[P_GAMMA] = params.gamma
+    p[P_M1] = params.m1
+    p[P_M3] = params.m3
+    p[P_J] = params.pitch_inertia
+    p[P_K] = params.spring_stiffness if params.include_spring_damper else 0.0
+    p[P_B] = params.spring_damping if params.include_spring_damper else 0.0
+    p[P_S_BODY] = params.body_area
+    p[P_CD0_BODY] = params.body_cd0
+    p[P_CLA_BODY] = params.body_lift_slope
+    p[P_EPS_BODY] = params.body_epsilon
+    p[P_S_TAIL] = params.tail_area
+    p[P_CD0_TAIL] = params.tail_cd0
+    p[P_CLA_TAIL] = params.tail_lift_slope
+    p[P_EPS_TAIL] = params.tail_epsilon
+    p[P_VISCOUS] = 1.0 if params.include_viscous else 0.0
+    p[P_TAIL_DAMPING] = 1.0 if params.tail_pitch_damping else 0.0
+    p[P_SLIP_INERTIA] = 0.0 if params.as_printed else 1.0
+    p[P_SLIP_RAIL_GRAVITY] = 0.0 if params.as_printed else 1.0
+    p[P_CABLE_TORQUE_SIGN] = 1.0 if params.as_printed else -1.0
+    rail = None if limits is None else limits.rail_max
+    rate = None if limits is None else limits.fin_rate_deg_s
+    p[P_RAIL_MAX] = math.inf if rail is None else rail
+    p[P_FIN_RATE] = math.inf if rate is None else math.radians(rate)
+    p[P_FIN_TAU] = 0.0 if limits is None else limits.fin_servo_tau
+    return p
+
+
+# ----------------------------------------------------------------------------------------------
+# Kernels (plain Python on floats or complex numbers; compiled by numba where called from njit)
+# ----------------------------------------------------------------------------------------------
+
+
+@register_jitable
+def _solve_spd4(a11, a12, a13, a14, a22, a23, a24, a33, a34, a44, b1, b2, b3, b4):
+    """Solve a symmetric positive-definite 4×4 system by symmetric elimination.
+
+    Returns the solution and the last column of the inverse (for rail-stop constraint forces).
+    """
+    l21 = a12 / a11
+    l31 = a13 / a11
+    l41 = a14 / a11
+    a22 = a22 - l21 * a12
+    a23 = a23 - l21 * a13
+    a24 = a24 - l21 * a14
+    a33 = a33 - l31 * a13
+    a34 = a34 - l31 * a14
+    a44 = a44 - l41 * a14
+    b2 = b2 - l21 * b1
+    b3 = b3 - l31 * b1
+    b4 = b4 - l41 * b1
+    l32 = a23 / a22
+    l42 = a24 / a22
+    a33 = a33 - l32 * a23
+    a34 = a34 - l32 * a24
+    a44 = a44 - l42 * a24
+    b3 = b3 - l32 * b2
+    b4 = b4 - l42 * b2
+    l43 = a34 / a33
+    a44 = a44 - l43 * a34
+    b4 = b4 - l43 * b3
+    x4 = b4 / a44
+    x3 = (b3 - a34 * x4) / a33
+    x2 = (b2 - a23 * x3 - a24 * x4) / a22
+    x1 = (b1 - a12 * x2 - a13 * x3 - a14 * x4) / a11
+    z4 = 1.0 / a44
+    z3 = -a34 * z4 / a33
+    z2 = (-a23 * z3 - a24 * z4) / a22
+    z1 = (-a12 * z2 - a13 * z3 - a14 * z4) / a11
+    return x1, x2, x3, x4, z1, z2, z3, z4
+
+
+@register_jitable
+def _rhs(x, vbar, fbar, delta_s, u_mbar, p, out, rail_constraint):
+    """Write ẋ into ``out``. With ``rail_constraint`` a mass resting on a stop stays there."""
+    b3 = x[0]
+    theta = x[1]
+    omega = x[2]
+    v1 = vbar + x[3]
+    v3 = x[4]
+    r1 = x[5]
+    r1dot = x[6]
+
+    length = p[P_L]
+    half_l = 0.5 * length
+    mbar = p[P_MBAR]
+    gam = p[P_GAMMA]
+    m1 = p[P_M1]
+    m3 = p[P_M3]
+    grav = p[P_G]
+    slip = p[P_SLIP_INERTIA]
+    sin_t = np.sin(theta)
+    cos_t = np.cos(theta)
+
+    # Viscous forces. atan2(y, x) = 2 atan(y / (hypot + x)) keeps the kernel complex-step safe.
+    speed = np.sqrt(v1 * v1 + v3 * v3 + 1e-300)
+    alpha = 2.0 * np.arctan(v3 / (speed + v1))
+    cos_a = v1 / speed
+    sin_a = v3 / speed
+    q_body = 0.5 * p[P_RHO] * speed * speed * p[P_VISCOUS]
+    cl_body = p[P_CLA_BODY] * alpha
+    drag = -(p[P_CD0_BODY] + p[P_EPS_BODY] * cl_body * cl_body) * q_body * p[P_S_BODY]
+    lift = -cl_body * q_body * p[P_S_BODY]
+    f1_visc = cos_a * drag - sin_a * lift
+    f3_visc = sin_a * drag + cos_a * lift
+
+    v3_tail = v3 + p[P_TAIL_DAMPING] * half_l * omega
+    speed_t = np.sqrt(v1 * v1 + v3_tail * v3_tail + 1e-300)
+    alpha_t = 2.0 * np.arctan(v3_tail / (speed_t + v1))
+    cos_at = v1 / speed_t
+    sin_at = v3_tail / speed_t
+    q_tail = 0.5 * p[P_RHO] * speed_t * speed_t * p[P_VISCOUS]
+    cl_tail = p[P_CLA_TAIL] * (alpha_t + delta_s)
+    drag_t = -(p[P_CD0_TAIL] + p[P_EPS_TAIL] * cl_tail * cl_tail) * q_tail * p[P_S_TAIL]
+    lift_t = -cl_tail * q_tail * p[P_S_TAIL]
+    f1_tail = cos_at * drag_t - sin_at * lift_t
+    f3_tail = sin_at * drag_t + cos_at * lift_t
+    torque_tail = half_l * f3_tail  # tail at (−l/2, 0, 0): τ2 = −r1 F3
+
+    # Towing force toward the nominal depressor position, applied at the nose.
+    b3_nose = b3 - half_l * sin_t
+    beta = theta - np.arctan(b3_nose / p[P_CABLE_L])
+    sin_b = np.sin(beta)
+    f1_cable = fbar * np.cos(beta)
+    f3_cable = fbar * sin_b
+    torque_cable = p[P_CABLE_TORQUE_SIGN] * half_l * fbar * sin_b
+
+    torque_gravity = -mbar * grav * (r1 * cos_t + gam * sin_t)
+    rail_force = -p[P_SLIP_RAIL_GRAVITY] * mbar * grav * sin_t + u_mbar - p[P_K] * r1 - p[P_B] * r1dot
+
+    f_pitch = (
+        -mbar * r1 * (2.0 * r1dot + v1) * omega
+        + (m3 - m1) * v1 * v3
+        - slip * mbar * gam * omega * v3
+        + torque_gravity
+        + torque_tail
+        + torque_cable
+    )
+    f_surge = -(m3 * v3 - mbar * r1 * omega) * omega + f1_visc + f1_tail + f1_cable
+    f_heave = (m1 * v1 + 2.0 * mbar * r1dot) * omega + slip * mbar * gam * omega * omega
+    f_heave = f_heave + f3_visc + f3_tail + f3_cable
+    f_rail = mbar * (r1 * omega - v3) * omega + rail_force
+
+    a11 = p[P_J] + mbar * (gam * gam + r1 * r1)
+    dw1, dw2, dw3, dw4, z1, z2, z3, z4 = _solve_spd4(
+        a11, slip * mbar * gam, -mbar * r1, mbar * gam, m1, 0.0, mbar, m3, 0.0, mbar, f_pitch, f_surge, f_heave, f_rail
+    )
+    if rail_constraint:
+        rail_max = p[P_RAIL_MAX]
+        pushing_out = (r1 >= rail_max and r1dot >= 0.0 and dw4 > 0.0) or (
+            r1 <= -rail_max and r1dot <= 0.0 and dw4 < 0.0
+        )
+        if pushing_out:
+            lam = -dw4 / z4  # stop reaction: the generalized force that makes r̈1 = 0
+            dw1 += lam * z1
+            dw2 += lam * z2
+            dw3 += lam * z3
+            dw4 = 0.0
+
+    out[0] = -v1 * sin_t + v3 * cos_t
+    out[1] = omega
+    out[2] = dw1
+    out[3] = dw2
+    out[4] = dw3
+    out[5] = r1dot
+    out[6] = dw4
+
+
+@register_jitable
+def _apply_rail_stop(x, vbar, fbar, p, scratch):
+    """Project a mass that passed a stop back onto it with a perfectly plastic impact.
+
+    The impact impulse acts along the rail only (internal to the vehicle), so it conserves the
+    system momentum and removes the kinetic energy ½ ṙ1² / (𝕀⁻¹)₄₄: energy is never created.
+    """
+    rail_max = p[P_RAIL_MAX]
+    r1 = x[5]
+    if r1 > rail_max or r1 < -rail_max:
+        x[5] = rail_max if r1 > 0.0 else -rail_max
+        if x[6] * x[5] > 0.0:
+            mbar = p[P_MBAR]
+            gam = p[P_GAMMA]
+            slip = p[P_SLIP_INERTIA]
+            r1 = x[5]
+            _, _, _, _, z1, z2, z3, z4 = _solve_spd4(
+                p[P_J] + mbar * (gam * gam + r1 * r1),
+                slip * mbar * gam,
+                -mbar * r1,
+                mbar * gam,
+                p[P_M1],
+                0.0,
+                mbar,
+                p[P_M3],
+                0.0,
+                mbar,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+            )
+            impulse = -x[6] / z4
+            x[2] += impulse * z1
+            x[3] += impulse * z2
+            x[4] += impulse * z3
+            x[6] = 0.0
+        return True
+    return False
+
+
+@register_jitable
+def _rk4_substep(x, vbar, fbar, delta_s, u_mbar, p, dt, k1, k2, k3, k4, xt):
+    _rhs(x, vbar, fbar, delta_s, u_mbar, p, k1, True)
+    for i in range(N_STATE):
+        xt[i] = x[i] + 0.5 * dt * k1[i]
+    _rhs(xt, vbar, fbar, delta_s, u_mbar, p, k2, True)
+    for i in range(N_STATE):
+        xt[i] = x[i] + 0.5 * dt * k2[i]
+    _rhs(xt, vbar, fbar, delta_s, u_mbar, p, k3, True)
+    for i in range(N_STATE):
+        xt[i] = x[i] + dt * k3[i]
+    _rhs(xt, vbar, fbar, delta_s, u_mbar, p, k4, True)
+    for i in range(N_STATE):
+        x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+
+
+@register_jitable
+def _fin_update(delta, delta_cmd, p, dt):
+    """Stern-plane servo: optional first-order lag, then the slew-rate limit."""
+    tau = p[P_FIN_TAU]
+    if tau > 0.0:
+        target = delta_cmd + (delta - delta_cmd) * math.exp(-dt / tau)
+    else:
+        target = delta_cmd
+    max_move = p[P_FIN_RATE] * dt
+    move = target - delta
+    if move > max_move:
+        move = max_move
+    elif move < -max_move:
+        move = -max_move
+    return delta + move
+
+
+@register_jitable
+def _stage_cost(x, delta, u_mbar, vbar, length, force_scale, q_diag, r_diag):
+    """Integrand ½ x̃ᵀQx̃ + ½ ũᵀRũ of the paper's cost (3), nondimensional, diagonal Q and R."""
+    xs0 = x[0] / length
+    xs1 = x[1]
+    xs2 = x[2] * length / vbar
+    xs3 = x[3] / vbar
+    xs4 = x[4] / vbar
+    xs5 = x[5] / length
+    xs6 = x[6] / vbar
+    us1 = u_mbar / force_scale
+    return 0.5 * (
+        q_diag[0] * xs0 * xs0
+        + q_diag[1] * xs1 * xs1
+        + q_diag[2] * xs2 * xs2
+        + q_diag[3] * xs3 * xs3
+        + q_diag[4] * xs4 * xs4
+        + q_diag[5] * xs5 * xs5
+        + q_diag[6] * xs6 * xs6
+        + r_diag[0] * delta * delta
+        + r_diag[1] * us1 * us1
+    )
+
+
+@njit(cache=True)
+def step_batch(states, deltas, vbars, fbars, delta_cmds, u_mbars, p, mass, dt, n_substeps, q_diag, r_diag, cost, hits):
+    """Advance N tow-fish by one control period ``dt`` with ``n_substeps`` RK4 sub-steps.
+
+    In place: ``states`` (N, 7), ``deltas`` (N,) applied fin angles. Writes the nondimensional
+    cost of the period (trapezoidal rule on the sub-steps) into ``cost`` (N,) and 1.0 into
+    ``hits`` (N,) where the moving mass touched a stop. ``u_mbars`` are applied forces (N).
+    """
+    n = states.shape[0]
+    h = dt / n_substeps
+    length = p[P_L]
+    k1 = np.empty(N_STATE)
+    k2 = np.empty(N_STATE)
+    k3 = np.empty(N_STATE)
+    k4 = np.empty(N_STATE)
+    xt = np.empty(N_STATE)
+    for e in range(n):
+        x = states[e]
+        vbar = vbars[e]
+        fbar = fbars[e]
+        u = u_mbars[e]
+        force_scale = mass * vbar * vbar / length
+        dt_nd = h * vbar / length
+        delta = deltas[e]
+        running = 0.5 * _stage_cost(x, delta, u, vbar, length, force_scale, q_diag, r_diag)
+        hit = 0.0
+        for _ in range(n_substeps):
+            delta = _fin_update(delta, delta_cmds[e], p, h)
+            _rk4_substep(x, vbar, fbar, delta, u, p, h, k1, k2, k3, k4, xt)
+            if _apply_rail_stop(x, vbar, fbar, p, xt):
+                hit = 1.0
+            running += _stage_cost(x, delta, u, vbar, length, force_scale, q_diag, r_diag)
+        running -= 0.5 * _stage_cost(x, delta, u, vbar, length, force_scale, q_diag, r_diag)
+        deltas[e] = delta
+        cost[e] = running * dt_nd
+        hits[e] = hit
+
+
+@njit(cache=True)
+def rhs_compiled(x, vbar, fbar, delta_s, u_mbar, p, rail_constraint):
+    """Compiled ẋ = f(x, u) for one state (for scipy's solve_ivp and tests)."""
+    out = np.empty(N_STATE)
+    _rhs(x, vbar, fbar, delta_s, u_mbar, p, out, rail_constraint)
+    return out
+
+
+# ----------------------------------------------------------------------------------------------
+# Friendly functions on TowFishParams
+# ----------------------------------------------------------------------------------------------
+
+
+def rhs(params: TowFishParams, speed: float, x: np.ndarray, u: np.ndarray = (0.0, 0.0)) -> np.ndarray:
+    """ẋ = f(x, u) at nominal speed ``speed`` (m/s), u = (δS rad, u_m̄ N), no actuator limits."""
+    p = pack_parameters(params)
+    x = np.asarray(x, dtype=float)
+    return rhs_compiled(x, float(speed), params.tow_force(speed), float(u[0]), float(u[1]), p, False)
+
+
+class Trim(NamedTuple):
+    """Equilibrium at a nominal speed: state, input and the towing force that holds it."""
+
+    speed: float
+    tow_force: float
+    state: np.ndarray
+    input: np.ndarray
+    residual: float
+
+
+def trim(params: TowFishParams, speed: float) -> Trim:
+    """Trim at ``speed``: x = 0, u = 0 with F̄ = zero-lift drag; ``residual`` = max |ẋ|."""
+    x0 = np.zeros(N_STATE)
+    u0 = np.zeros(N_INPUT)
+    residual = float(np.max(np.abs(rhs(params, speed, x0, u0))))
+    return Trim(float(speed), params.tow_force(speed), x0, u0, residual)
+
+
+def linearize(
+    params: TowFishParams, speed: float, x: np.ndarray | None = None, u: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Jacobians A = ∂f/∂x, B = ∂f/∂u (physical units) at (x, u), default the trim (0, 0).
+
+    Complex-step differentiation of the kernel itself: exact to round-off, no step-size choice.
+    """
+    p = pack_parameters(params)
+    fbar = params.tow_force(speed)
+    x0 = np.zeros(N_STATE) if x is None else np.asarray(x, dtype=float)
+    u0 = np.zeros(N_INPUT) if u is None else np.asarray(u, dtype=float)
+    h = 1e-30
+    out = np.empty(N_STATE, dtype=complex)
+    a_mat = np.empty((N_STATE, N_STATE))
+    b_mat = np.empty((N_STATE, N_INPUT))
+    for j in range(N_STATE):
+        xc = x0.astype(complex)
+        xc[j] += 1j * h
+        _rhs(xc, speed, fbar, complex(u0[0]), complex(u0[1]), p, out, False)
+        a_mat[:, j] = out.imag / h
+    for j in range(N_INPUT):
+        uc = u0.astype(complex)
+        uc[j] += 1j * h
+        _rhs(x0.astype(complex), speed, fbar, uc[0], uc[1], p, out, False)
+        b_mat[:, j] = out.imag / h
+    return a_mat, b_mat
+
+
+# --- nondimensionalization (mass m, length l, time l/V̄), as in the paper's cost (3) ---
+
+
+def state_scale(params: TowFishParams, speed: float) -> np.ndarray:
+    """Diagonal of T_x with x̃ = T_x x: [1/l, 1, l/V̄, 1/V̄, 1/V̄, 1/l, 1/V̄]."""
+    length = params.length
+    return np.array([1 / length, 1.0, length / speed, 1 / speed, 1 / speed, 1 / length, 1 / speed])
+
+
+def input_scale(params: TowFishParams, speed: float) -> np.ndarray:
+    """Diagonal of T_u with ũ = T_u u: [1, l / (m V̄²)] (force scale m V̄² / l)."""
+    return np.array([1.0, params.length / (params.mass * speed**2)])
+
+
+def time_scale(params: TowFishParams, speed: float) -> float:
+    """Time unit l / V̄ (s)."""
+    return params.length / speed
+
+
+def to_nondimensional(params: TowFishParams, speed: float, x: np.ndarray, u: np.ndarray | None = None):
+    """x̃ (and ũ if ``u`` is given) from physical x, u."""
+    xt = np.asarray(x) * state_scale(params, speed)
+    if u is None:
+        return xt
+    return xt, np.asarray(u) * input_scale(params, speed)
+
+
+def to_dimensional(params: TowFishParams, speed: float, x_nd: np.ndarray, u_nd: np.ndarray | None = None):
+    """Physical x (and u) from x̃ (and ũ)."""
+    x = np.asarray(x_nd) / state_scale(params, speed)
+    if u_nd is None:
+        return x
+    return x, np.asarray(u_nd) / input_scale(params, speed)
+
+
+def nondimensional_linearization(params: TowFishParams, speed: float) -> tuple[np.ndarray, np.ndarray]:
+    """Ã, B̃ of dx̃/dt̃ = Ã x̃ + B̃ ũ at trim, t̃ = t V̄ / l."""
+    a_mat, b_mat = linearize(params, speed)
+    tx = state_scale(params, speed)
+    tu = input_scale(params, speed)
+    ts = time_scale(params, speed)
+    a_nd = ts * (tx[:, None] * a_mat / tx[None, :])
+    b_nd = ts * (tx[:, None] * b_mat / tu[None, :])
+    return a_nd, b_nd
+
+
+def energy(params: TowFishParams, x: np.ndarray, speed: float = 0.0) -> float:
+    """Kinetic energy of body + fluid + point mass plus the point mass's potential energy (J).
+
+    Neutral buoyancy: only the point mass's offset from the centre of buoyancy stores potential
+    energy, U = m̄ g (r1 sin θ − γ cos θ).
+    """
+    _, theta, omega, dv1, v3, r1, r1dot = (float(v) for v in x)
+    v1 = speed + dv1
+    mbar, gam = params.moving_mass, params.gamma
+    c12 = 0.0 if params.as_printed else mbar * gam
+    inertia = np.array(
+        [
+            [params.pitch_inertia + mbar * (gam**2 + r1**2), c12, -mbar * r1, mbar * gam],
+            [c12, params.m1, 0.0, mbar],
+            [-mbar * r1, 0.0, params.m3, 0.0],
+            [mbar * gam, mbar, 0.0, mbar],
+        ]
+    )
+    w = np.array([omega, v1, v3, r1dot])
+    potential = mbar * params.gravity * (r1 * math.sin(theta) - gam * math.cos(theta))
+    return 0.5 * float(w @ inertia @ w) + potential

@@ -1,0 +1,288 @@
+"""Every physical parameter of the tow-fish, with units and sources, in one place.
+
+The paper (Woolsey-style tow-fish, "Passive and Active Attitude Stabilization for a Tow-fish")
+gives the geometry, the mass split, gamma, the spring-damper and the cable length. It does not
+print the hydrodynamic coefficients; the values chosen here are documented next to each field.
+Derived quantities (displaced mass, added mass from Lamb's coefficients, inertia, areas) are
+computed, never hard-coded.
+
+Actuator limits and disturbances live in :class:`ActuatorLimits` and :class:`Disturbances`;
+the environment takes those, the physics takes :class:`TowFishParams`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+SPEED_RANGE = (0.5, 3.0)
+"""Documented range of nominal tow speeds V̄ (m/s): sampling mode to search mode."""
+
+
+def _check_range(name: str, value: float, low: float, high: float, *, open_low: bool = False) -> None:
+    """Raise a ValueError naming ``name`` and the allowed range if ``value`` is outside it."""
+    ok = math.isfinite(value) and (value > low if open_low else value >= low) and value <= high
+    if not ok:
+        left = "(" if open_low else "["
+        raise ValueError(f"{name}={value!r} is outside the allowed range {left}{low}, {high}]")
+
+
+def lamb_coefficients(aspect_ratio: float) -> tuple[float, float, float]:
+    """Lamb's added-mass coefficients (k1, k2, k') of a prolate spheroid.
+
+    ``aspect_ratio`` = semi-major / semi-minor axis. Returns the axial and transverse
+    added-mass fractions of the displaced mass and the rotational fraction of the displaced
+    fluid's pitch inertia (Lamb, *Hydrodynamics*, 6th ed., §373; Newman, *Marine
+    Hydrodynamics*, 1977, §4.13).
+    """
+    if aspect_ratio <= 1.0:
+        raise ValueError(f"aspect_ratio={aspect_ratio!r} is outside the allowed range (1, inf)")
+    e = math.sqrt(1.0 - 1.0 / aspect_ratio**2)
+    log_term = math.log((1.0 + e) / (1.0 - e))
+    alpha0 = 2.0 * (1.0 - e**2) / e**3 * (0.5 * log_term - e)
+    beta0 = 1.0 / e**2 - (1.0 - e**2) / (2.0 * e**3) * log_term
+    k1 = alpha0 / (2.0 - alpha0)
+    k2 = beta0 / (2.0 - beta0)
+    k_rot = e**4 * (beta0 - alpha0) / ((2.0 - e**2) * (2.0 * e**2 - (2.0 - e**2) * (beta0 - alpha0)))
+    return k1, k2, k_rot
+
+
+@dataclass(frozen=True)
+class TowFishParams:
+    """Physical parameters of the tow-fish (SI units). Defaults reproduce the paper's vehicle.
+
+    Model switches (``include_*``) exist for the conservative-limit energy test; ``as_printed``
+    reproduces the paper's printed equations, slips included (see MODEL_NOTES / README).
+    """
+
+    # --- geometry and mass (paper, Section 3) ---
+    length: float = 2.0
+    """Spheroid length l (m). Paper: 2 m."""
+    fineness: float = 4.0
+    """Length / diameter of the prolate spheroid. Paper: 4:1."""
+    rho: float = 1025.0
+    """Sea-water density ρ (kg/m³). Standard sea water."""
+    gravity: float = 9.81
+    """Gravitational acceleration g (m/s²)."""
+    moving_mass_fraction: float = 0.2
+    """m̄ / m: share of the total mass in the moving point mass. Paper: 20 %."""
+    gamma: float = 0.125
+    """Offset γ of the moving mass below the symmetry axis (m). Paper: 1/8 m."""
+    spring_stiffness: float = 5000.0
+    """Rail spring k (N/m). Paper: 5 kN/m."""
+    spring_damping: float = 1000.0
+    """Rail damper b (N·s/m). Paper: 1 kN/(m/s), "critically damped"."""
+    cable_length: float = 50.0
+    """Secondary cable length L (m). Paper: 50 m."""
+
+    # --- body hydrodynamics (not printed in the paper) ---
+    body_skin_friction: float = 0.004
+    """Turbulent skin-friction coefficient C_f in Hoerner's streamlined-body drag formula
+    C_D0 = C_f (3 l/d + 4.5 (d/l)^0.5 + 21 (d/l)^2) (Hoerner, *Fluid-Dynamic Drag*, 1965,
+    ch. 6, eq. 27; frontal-area basis). 0.004 ≈ ITTC-57 line at Re ≈ 10^6–10^7 plus roughness."""
+    body_lift_slope_d2: float = 1.2
+    """Body lift slope per radian on the d² reference area (Hoerner, *Fluid-Dynamic Lift*, 1985,
+    ch. 19; used for the REMUS AUV by Prestero, MIT thesis 2001, c_ydβ = 1.2). Converted to the
+    frontal-area basis in :attr:`body_lift_slope`."""
+
+    # --- stern planes (paper: two planes, aspect ratio 3, "length 1/4 m") ---
+    tail_chord: float = 0.25
+    """Stern-plane chord (m). The paper's "length of 1/4 m" read as chord: with 0.25 m read as
+    span the fish is statically unstable open loop, contradicting the paper's premise (see
+    README, "Differences from the paper")."""
+    tail_aspect_ratio: float = 3.0
+    """Stern-plane aspect ratio AR = span / chord. Paper: 3."""
+    tail_count: int = 2
+    """Number of stern planes. Paper: 2."""
+    tail_cd0: float = 0.008
+    """Section zero-lift drag of a symmetric NACA 0012 at Re ≈ 10^6 (Abbott & von Doenhoff,
+    *Theory of Wing Sections*, 1959, appendix IV)."""
+    tail_oswald: float = 0.9
+    """Oswald span efficiency e of the planes in ε = 1/(π e AR) (finite-wing theory)."""
+
+    # --- model options ---
+    tail_pitch_damping: bool = False
+    """Add the tail angle of attack due to pitch rate, (l/2)Ω2/V (real physics, not in paper)."""
+    include_viscous: bool = True
+    """Body and stern-plane lift and drag. False only for the conservative-limit tests."""
+    include_cable: bool = True
+    """Towing force F̄ at the nose. False only for the conservative-limit tests."""
+    include_spring_damper: bool = True
+    """Rail spring and damper. False only for the conservative-limit tests."""
+    as_printed: bool = False
+    """Reproduce the paper's printed equations exactly, with the three slips of MODEL_NOTES:
+    no m̄γ in the (Ω2, v1) inertia entries, no gravity along the rail, and the wrong sign of the
+    cable torque. Not physically consistent: energy is not conserved."""
+
+    def __post_init__(self) -> None:
+        positive = (
+            "length",
+            "rho",
+            "gravity",
+            "spring_stiffness",
+            "spring_damping",
+            "cable_length",
+            "body_skin_friction",
+            "body_lift_slope_d2",
+            "tail_chord",
+            "tail_aspect_ratio",
+            "tail_cd0",
+            "tail_oswald",
+        )
+        for name in positive:
+            _check_range(name, float(getattr(self, name)), 0.0, math.inf, open_low=True)
+        _check_range("fineness", float(self.fineness), 1.0, math.inf, open_low=True)
+        _check_range("moving_mass_fraction", float(self.moving_mass_fraction), 0.0, 0.9, open_low=True)
+        _check_range("gamma", float(self.gamma), -self.diameter / 2, self.diameter / 2)
+        _check_range("tail_count", float(self.tail_count), 0, 4)
+
+    # --- derived geometry and mass ---
+    @property
+    def diameter(self) -> float:
+        """Maximum diameter d = l / fineness (m)."""
+        return self.length / self.fineness
+
+    @property
+    def volume(self) -> float:
+        """Spheroid volume 4/3 π a b² (m³)."""
+        return 4.0 / 3.0 * math.pi * (self.length / 2) * (self.diameter / 2) ** 2
+
+    @property
+    def mass(self) -> float:
+        """Total mass m = displaced mass ρ·volume (kg): neutrally buoyant."""
+        return self.rho * self.volume
+
+    @property
+    def moving_mass(self) -> float:
+        """Point mass m̄ (kg)."""
+        return self.moving_mass_fraction * self.mass
+
+    @property
+    def added_mass(self) -> tuple[float, float, float]:
+        """Added mass along 1 and 3 (kg) and added pitch inertia (kg·m²), Lamb's coefficients."""
+        k1, k2, k_rot = lamb_coefficients(self.fineness)
+        a, b = self.length / 2, self.diameter / 2
+        displaced_inertia = self.mass * (a**2 + b**2) / 5.0
+        return k1 * self.mass, k2 * self.mass, k_rot * displaced_inertia
+
+    @property
+    def m1(self) -> float:
+        """Axial generalized mass m + X (kg)."""
+        return self.mass + self.added_mass[0]
+
+    @property
+    def m3(self) -> float:
+        """Normal generalized mass m + Z (kg)."""
+        return self.mass + self.added_mass[1]
+
+    @property
+    def pitch_inertia(self) -> float:
+        """J: pitch inertia of the uniform (1 − m̄/m) share plus added inertia (kg·m²)."""
+        a, b = self.length / 2, self.diameter / 2
+        uniform_mass = self.mass - self.moving_mass
+        return uniform_mass * (a**2 + b**2) / 5.0 + self.added_mass[2]
+
+    # --- derived hydrodynamics ---
+    @property
+    def body_area(self) -> float:
+        """Body reference area: frontal area π d²/4 (m²)."""
+        return math.pi * self.diameter**2 / 4.0
+
+    @property
+    def body_cd0(self) -> float:
+        """Body zero-lift drag coefficient (frontal area), Hoerner's formula."""
+        r = 1.0 / self.fineness
+        return self.body_skin_friction * (3.0 * self.fineness + 4.5 * math.sqrt(r) + 21.0 * r**2)
+
+    @property
+    def body_lift_slope(self) -> float:
+        """Body lift slope C_Lα per radian on the frontal area."""
+        return self.body_lift_slope_d2 * self.diameter**2 / self.body_area
+
+    @property
+    def body_epsilon(self) -> float:
+        """Body drag-due-to-lift factor ε = 1/C_Lα: the normal force tilted by α (slender body)."""
+        return 1.0 / self.body_lift_slope
+
+    @property
+    def tail_area(self) -> float:
+        """Planform area of all stern planes (m²): count · AR · chord²."""
+        return self.tail_count * self.tail_aspect_ratio * self.tail_chord**2
+
+    @property
+    def tail_lift_slope(self) -> float:
+        """Stern-plane C_Lα = 2π AR / (AR + 2) per radian (finite-wing theory, Helmbold form)."""
+        ar = self.tail_aspect_ratio
+        return 2.0 * math.pi * ar / (ar + 2.0)
+
+    @property
+    def tail_epsilon(self) -> float:
+        """Stern-plane induced-drag factor ε = 1 / (π e AR)."""
+        return 1.0 / (math.pi * self.tail_oswald * self.tail_aspect_ratio)
+
+    @property
+    def zero_lift_drag_area(self) -> float:
+        """Σ C_D0·S of body and planes (m²); F̄ = this × ½ρV̄²."""
+        if not self.include_viscous:
+            return 0.0
+        return self.body_cd0 * self.body_area + self.tail_cd0 * self.tail_area
+
+    def tow_force(self, speed: float) -> float:
+        """Trim towing force F̄ (N) at nominal speed V̄: the total zero-lift drag."""
+        if not self.include_cable:
+            return 0.0
+        return self.zero_lift_drag_area * 0.5 * self.rho * speed**2
+
+    def as_dict(self) -> dict[str, float | bool | int]:
+        """The constructor fields, for logging and configs."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    def kernel_array(self, limits: ActuatorLimits | None = None) -> np.ndarray:
+        """Pack parameters (and rail/fin limits) into the float64 vector the kernels read."""
+        from towfish_env import dynamics
+
+        return dynamics.pack_parameters(self, limits)
+
+
+@dataclass(frozen=True)
+class ActuatorLimits:
+    """Actuator limits, the paper's future work. ``None`` disables a limit."""
+
+    fin_max_deg: float | None = 25.0
+    """Stern-plane deflection limit |δS| (deg)."""
+    fin_rate_deg_s: float | None = 60.0
+    """Stern-plane slew-rate limit (deg/s), typical of small electric servos."""
+    fin_servo_tau: float = 0.0
+    """First-order servo time constant (s); 0 = ideal servo (Fossen's REMUS uses 0.1 s)."""
+    rail_max: float | None = 0.25
+    """Travel stops of the moving mass |r1| (m)."""
+    force_max: float | None = 200.0
+    """Moving-mass actuator force limit |u_m̄| (N): a friction-limited lead-screw drive."""
+
+    def __post_init__(self) -> None:
+        for name, high in (("fin_max_deg", 90.0), ("fin_rate_deg_s", 1e4), ("rail_max", 0.9), ("force_max", 1e6)):
+            value = getattr(self, name)
+            if value is not None:
+                _check_range(name, float(value), 0.0, high, open_low=True)
+        _check_range("fin_servo_tau", float(self.fin_servo_tau), 0.0, 10.0)
+
+    @classmethod
+    def unlimited(cls) -> ActuatorLimits:
+        """No saturation, no stops: the paper's Section 3 setting."""
+        return cls(fin_max_deg=None, fin_rate_deg_s=None, fin_servo_tau=0.0, rail_max=None, force_max=None)
+
+
+@dataclass(frozen=True)
+class Disturbances:
+    """Random pitch-rate kicks: a Poisson process with normally distributed amplitude."""
+
+    kick_rate: float = 0.1
+    """Mean number of kicks per second (1/s); 0 disables them."""
+    kick_std_deg_s: float = 10.0
+    """Standard deviation of the pitch-rate jump ΔΩ2 of a kick (deg/s)."""
+
+    def __post_init__(self) -> None:
+        _check_range("kick_rate", float(self.kick_rate), 0.0, 10.0)
+        _check_range("kick_std_deg_s", float(self.kick_std_deg_s), 0.0, 360.0)

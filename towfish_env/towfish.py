@@ -1,0 +1,377 @@
+"""TowFish-v0: attitude and depth regulation of a towed sensor platform."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from towfish_env import dynamics
+from towfish_env.parameters import SPEED_RANGE, ActuatorLimits, Disturbances, TowFishParams, _check_range
+
+ACTUATOR_SETS = ("fins", "mass", "both")
+DEFAULT_Q = (1000.0, 1000.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+DEFAULT_R = (100.0, 1.0)
+SPEED_MID = 0.5 * (SPEED_RANGE[0] + SPEED_RANGE[1])
+SPEED_HALF = 0.5 * (SPEED_RANGE[1] - SPEED_RANGE[0])
+_VELOCITY_BOUND = 50.0  # nondimensional rates beyond this are a numerical blow-up, not a fish
+
+
+def split_env_kwargs(
+    params: TowFishParams | dict | None = None,
+    limits: ActuatorLimits | dict | None = None,
+    disturbances: Disturbances | dict | None = None,
+    **flat: Any,
+) -> tuple[TowFishParams, ActuatorLimits, Disturbances]:
+    """Build the three parameter objects from objects, dicts or flat field names.
+
+    A flat keyword such as ``fin_max_deg=20`` or ``tail_chord=0.2`` goes to the dataclass that
+    owns that field; an unknown name raises ``TypeError`` listing the accepted ones.
+    """
+    groups = {"params": (TowFishParams, params), "limits": (ActuatorLimits, limits)}
+    groups["disturbances"] = (Disturbances, disturbances)
+    built = {}
+    for key, (cls, given) in groups.items():
+        names = {f.name for f in dataclasses.fields(cls)}
+        own = {k: flat.pop(k) for k in list(flat) if k in names}
+        if isinstance(given, cls):
+            built[key] = dataclasses.replace(given, **own) if own else given
+        elif given is None or isinstance(given, dict):
+            merged = {**(given or {}), **own}
+            unknown = set(merged) - names
+            if unknown:
+                raise TypeError(f"{key}: unknown field(s) {sorted(unknown)}; allowed: {sorted(names)}")
+            built[key] = cls(**merged)
+        else:
+            raise TypeError(f"{key} must be a {cls.__name__}, a dict or None, got {type(given).__name__}")
+    if flat:
+        allowed = sorted(f.name for c in (TowFishParams, ActuatorLimits, Disturbances) for f in dataclasses.fields(c))
+        raise TypeError(f"unknown TowFish argument(s) {sorted(flat)}; physical/limit fields allowed: {allowed}")
+    return built["params"], built["limits"], built["disturbances"]
+
+
+def _check_speed_spec(speed: float | tuple[float, float] | None) -> tuple[float, float]:
+    lo, hi = SPEED_RANGE
+    if speed is None:
+        return lo, hi
+    if isinstance(speed, (tuple, list)):
+        if len(speed) != 2:
+            raise ValueError(f"speed range must be (low, high), got {speed!r}")
+        a, b = float(speed[0]), float(speed[1])
+        _check_range("speed[0]", a, lo, hi)
+        _check_range("speed[1]", b, a, hi)
+        return a, b
+    v = float(speed)
+    _check_range("speed", v, lo, hi)
+    return v, v
+
+
+class TowFishEnv(gym.Env):
+    r"""
+    ## Description
+
+    Longitudinal dynamics of a towed sensor platform ("tow-fish"): a 2 m, 4:1 prolate spheroid,
+    neutrally buoyant, towed from its nose by a 50 m cable toward a depressor at the nominal
+    depth, with stern planes (δS) and an internal moving mass on a spring-damped rail (u_m̄).
+    The physics is :mod:`towfish_env.dynamics` (the seed paper's model with its printed slips
+    corrected); the goal is the paper's: hold pitch θ and depth b3 at zero against pitch
+    disturbances, at sampling speed (0.5 m/s) up to search speed (3 m/s).
+
+    ## Action Space
+
+    ``Box(-1, 1, (n,), float32)``, scaled to the physical limits, clipped to [-1, 1]:
+
+    | Actuators | Index | Action                          | Scale              |
+    |-----------|-------|---------------------------------|--------------------|
+    | "both"    | 0     | stern-plane command δS_cmd       | ``fin_max_deg``    |
+    | "both"    | 1     | moving-mass force u_m̄           | ``force_max`` (N)  |
+    | "fins"    | 0     | stern-plane command δS_cmd       | ``fin_max_deg``    |
+    | "mass"    | 0     | moving-mass force u_m̄           | ``force_max`` (N)  |
+
+    The applied fin angle follows the command through the rate limit ``fin_rate_deg_s`` and an
+    optional servo lag ``fin_servo_tau``. Positive δS pitches the nose down.
+
+    ## Observation Space
+
+    ``Box(float32, (9,))``, nondimensional (mass m, length l, time l/V̄) so one policy can
+    serve every speed:
+
+    | Num | Observation                     | Bound                     |
+    |-----|---------------------------------|---------------------------|
+    | 0   | depth error b3 / l              | ± ``depth_fail`` / l      |
+    | 1   | pitch θ (rad)                   | ± ``pitch_fail_deg``      |
+    | 2   | pitch rate Ω2 l / V̄            | ± 50                      |
+    | 3   | surge error (v1 − V̄) / V̄       | ± 50                      |
+    | 4   | heave velocity v3 / V̄          | ± 50                      |
+    | 5   | mass position r1 / l            | ± 0.5                     |
+    | 6   | mass velocity ṙ1 / V̄           | ± 50                      |
+    | 7   | applied fin angle δS / δS_max   | ± 1                       |
+    | 8   | speed (V̄ − 1.75) / 1.25        | ± 1 (0.5 … 3 m/s)         |
+
+    ## Rewards
+
+    Minus the paper's nondimensional cost (3) integrated over the step (trapezoidal rule on the
+    RK4 sub-steps): ``r = −∫ ½ x̃ᵀQx̃ + ½ ũᵀRũ dt̃`` with the applied inputs, Q = diag(1000,
+    1000, 0, 0, 0, 0, 0), R = diag(100, 1) by default. The undiscounted return is −J, so LQR and
+    learned policies compare on one number. A failure adds ``−failure_penalty``.
+
+    ## Starting State
+
+    At rest at the nominal speed with pitch θ0 ~ U(−``initial_pitch_deg``, +``initial_pitch_deg``)
+    (default 15°). ``reset(options=...)`` accepts ``{"initial_pitch_deg": 15.0}`` for the
+    paper's case, ``{"state": x0}`` (7 physical values), and ``{"speed": V̄}``.
+
+    ## Episode End
+
+    ``terminated`` on physical failure: |θ| > ``pitch_fail_deg`` (60°), |b3| > ``depth_fail``
+    (10 m), a nondimensional rate beyond ±50 or a non-finite state; the terminal observation is
+    clipped into the box. ``truncated`` by the time limit of the registration
+    (``max_episode_steps=600``: 60 s at 10 Hz, several closed-loop settling times at 0.5 m/s).
+
+    ## Arguments
+
+    ``gym.make("TowFish-v0", speed=None, actuators="both", ...)``:
+
+    * ``speed``: m/s in [0.5, 3]; ``None`` draws V̄ ~ U(0.5, 3) per episode; ``(lo, hi)`` a range.
+    * ``actuators``: ``"fins"``, ``"mass"`` or ``"both"``.
+    * ``params``, ``limits``, ``disturbances``: :class:`TowFishParams`, :class:`ActuatorLimits`,
+      :class:`Disturbances` (or dicts); any of their fields may also be given flat, e.g.
+      ``fin_max_deg=20``, ``kick_rate=0.0``, ``tail_chord=0.2``.
+    * ``dt`` control period (0.1 s), ``n_substeps`` RK4 sub-steps per period (5, chosen by the
+      convergence test), ``q_diag``, ``r_diag``, ``initial_pitch_deg``, ``pitch_fail_deg``,
+      ``depth_fail``, ``failure_penalty``, ``render_mode`` (``"rgb_array"``).
+
+    ## Version History
+
+    * v0: initial release.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(
+        self,
+        render_mode: str | None = None,
+        speed: float | tuple[float, float] | None = None,
+        actuators: str = "both",
+        params: TowFishParams | dict | None = None,
+        limits: ActuatorLimits | dict | None = None,
+        disturbances: Disturbances | dict | None = None,
+        dt: float = 0.1,
+        n_substeps: int = 5,
+        q_diag: tuple[float, ...] = DEFAULT_Q,
+        r_diag: tuple[float, ...] = DEFAULT_R,
+        initial_pitch_deg: float = 15.0,
+        pitch_fail_deg: float = 60.0,
+        depth_fail: float = 10.0,
+        failure_penalty: float = 1000.0,
+        **physical: Any,
+    ) -> None:
+        self.params, self.limits, self.disturbances = split_env_kwargs(params, limits, disturbances, **physical)
+        if actuators not in ACTUATOR_SETS:
+            raise ValueError(f"actuators={actuators!r} is not allowed; choose one of {ACTUATOR_SETS}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode={render_mode!r} is not allowed; choose one of {self.metadata['render_modes']}")
+        for name in ("fin_max_deg", "force_max"):
+            if getattr(self.limits, name) is None:
+                raise ValueError(f"limits.{name} must be finite in the env: it scales the action in [-1, 1]")
+        self.speed_range = _check_speed_spec(speed)
+        _check_range("dt", float(dt), 0.0, 1.0, open_low=True)
+        _check_range("n_substeps", float(n_substeps), 1, 1000)
+        _check_range("initial_pitch_deg", float(initial_pitch_deg), 0.0, float(pitch_fail_deg))
+        _check_range("pitch_fail_deg", float(pitch_fail_deg), 0.0, 90.0, open_low=True)
+        _check_range("depth_fail", float(depth_fail), 0.0, 1e3, open_low=True)
+        _check_range("failure_penalty", float(failure_penalty), 0.0, 1e9)
+        self.q_diag = np.asarray(q_diag, dtype=float)
+        self.r_diag = np.asarray(r_diag, dtype=float)
+        if self.q_diag.shape != (7,) or np.any(~np.isfinite(self.q_diag)) or np.any(self.q_diag < 0):
+            raise ValueError(f"q_diag must be 7 finite values >= 0, got {q_diag!r}")
+        if self.r_diag.shape != (2,) or np.any(~np.isfinite(self.r_diag)) or np.any(self.r_diag < 0):
+            raise ValueError(f"r_diag must be 2 finite values >= 0, got {r_diag!r}")
+
+        self.render_mode = render_mode
+        self.actuators = actuators
+        self.dt = float(dt)
+        self.n_substeps = int(n_substeps)
+        self.initial_pitch_deg = float(initial_pitch_deg)
+        self.pitch_fail = math.radians(pitch_fail_deg)
+        self.depth_fail = float(depth_fail)
+        self.failure_penalty = float(failure_penalty)
+        self.fin_max = math.radians(self.limits.fin_max_deg)
+        self.force_max = float(self.limits.force_max)
+        self._uses_fins = actuators in ("fins", "both")
+        self._uses_mass = actuators in ("mass", "both")
+        self._kernel_params = dynamics.pack_parameters(self.params, self.limits)
+        self._mass = self.params.mass
+        self._length = self.params.length
+
+        n_act = 2 if actuators == "both" else 1
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(n_act,), dtype=np.float32)
+        high = np.array(
+            [depth_fail / self._length, self.pitch_fail] + [_VELOCITY_BOUND] * 3 + [0.5, _VELOCITY_BOUND, 1.0, 1.0],
+            dtype=np.float32,
+        )
+        self.observation_space = spaces.Box(-high, high, dtype=np.float32)
+        self._obs_high = high.astype(float)
+
+        # One-element buffers for the compiled kernel: no per-step allocation.
+        self._state = np.zeros((1, 7))
+        self._delta = np.zeros(1)
+        self._vbar = np.zeros(1)
+        self._fbar = np.zeros(1)
+        self._delta_cmd = np.zeros(1)
+        self._u_mbar = np.zeros(1)
+        self._cost = np.zeros(1)
+        self._hits = np.zeros(1)
+        self._obs_scale = np.ones(7)
+        self.speed = self.speed_range[0]
+        self._fig = None
+
+    # ------------------------------------------------------------------------------------------
+    def _set_speed(self, speed: float) -> None:
+        self.speed = speed
+        self._vbar[0] = speed
+        self._fbar[0] = self.params.tow_force(speed)
+        self._obs_scale = dynamics.state_scale(self.params, speed)
+        self._speed_obs = (speed - SPEED_MID) / SPEED_HALF
+
+    def _observation(self) -> np.ndarray:
+        obs = np.empty(9, dtype=np.float32)
+        obs[:7] = self._state[0] * self._obs_scale
+        obs[7] = self._delta[0] / self.fin_max
+        obs[8] = self._speed_obs
+        return obs
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        options = dict(options or {})
+        unknown = set(options) - {"speed", "initial_pitch_deg", "state"}
+        if unknown:
+            raise ValueError(f"reset options {sorted(unknown)} are unknown; allowed: speed, initial_pitch_deg, state")
+        if "speed" in options:
+            v = float(options["speed"])
+            _check_range("options['speed']", v, *SPEED_RANGE)
+        else:
+            lo, hi = self.speed_range
+            v = lo if lo == hi else float(self.np_random.uniform(lo, hi))
+        self._set_speed(v)
+        self._state[:] = 0.0
+        if "state" in options:
+            x0 = np.asarray(options["state"], dtype=float)
+            if x0.shape != (7,) or not np.all(np.isfinite(x0)):
+                raise ValueError(f"options['state'] must be 7 finite values {dynamics.STATE_NAMES}, got {x0!r}")
+            self._state[0] = x0
+        elif "initial_pitch_deg" in options:
+            pitch = float(options["initial_pitch_deg"])
+            _check_range("options['initial_pitch_deg']", pitch, -90.0, 90.0)
+            self._state[0, 1] = math.radians(pitch)
+        else:
+            bound = self.initial_pitch_deg
+            self._state[0, 1] = math.radians(self.np_random.uniform(-bound, bound))
+        rail = self.limits.rail_max
+        if rail is not None and abs(self._state[0, 5]) > rail:
+            raise ValueError(f"options['state'][5] (r1={self._state[0, 5]}) is outside the rail stops ±{rail} m")
+        self._delta[0] = 0.0
+        self._last_obs = self._observation()
+        if self.render_mode == "rgb_array":
+            self._close_figure()
+        return self._last_obs.copy(), self._info(np.zeros(2), 0.0, 0, False, False)
+
+    def _info(self, action_cmd: np.ndarray, cost: float, kicks: int, rail_hit: bool, fin_rate_limited: bool) -> dict:
+        x = self._state[0]
+        return {
+            "speed": self.speed,
+            "theta_deg": math.degrees(x[1]),
+            "depth_m": float(x[0]),
+            "r1_m": float(x[5]),
+            "delta_s_deg": math.degrees(self._delta[0]),
+            "delta_s_cmd_deg": math.degrees(action_cmd[0]),
+            "u_mbar_N": float(self._u_mbar[0]),
+            "fin_saturated": bool(abs(self._delta[0]) >= self.fin_max * (1.0 - 1e-9)),
+            "fin_rate_limited": fin_rate_limited,
+            "force_saturated": bool(abs(self._u_mbar[0]) >= self.force_max * (1.0 - 1e-9)),
+            "rail_stop": rail_hit,
+            "cost": cost,
+            "kicks": kicks,
+        }
+
+    def step(self, action: np.ndarray):
+        a = np.asarray(action, dtype=float).reshape(-1)
+        if a.shape != self.action_space.shape:
+            raise ValueError(f"action must have shape {self.action_space.shape} for actuators={self.actuators!r}, got {np.shape(action)}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action contains NaN or inf: {action!r}")
+        a = np.clip(a, -1.0, 1.0)
+        delta_cmd = a[0] * self.fin_max if self._uses_fins else 0.0
+        u_mbar = a[-1] * self.force_max if self._uses_mass else 0.0
+        self._delta_cmd[0] = delta_cmd
+        self._u_mbar[0] = u_mbar
+
+        kicks = 0
+        rate = self.disturbances.kick_rate
+        if rate > 0.0:
+            kicks = int(self.np_random.poisson(rate * self.dt))
+            if kicks:
+                jumps = self.np_random.normal(0.0, self.disturbances.kick_std_deg_s, size=kicks)
+                self._state[0, 2] += math.radians(float(jumps.sum()))
+
+        previous = self._state.copy()
+        delta_before = self._delta[0]
+        dynamics.step_batch(
+            self._state,
+            self._delta,
+            self._vbar,
+            self._fbar,
+            self._delta_cmd,
+            self._u_mbar,
+            self._kernel_params,
+            self._mass,
+            self.dt,
+            self.n_substeps,
+            self.q_diag,
+            self.r_diag,
+            self._cost,
+            self._hits,
+        )
+        cost = float(self._cost[0])
+        rate_limited = bool(abs(self._delta[0] - delta_cmd) > 1e-12 and abs(delta_before - delta_cmd) > 1e-12)
+        obs = self._observation()
+        finite = bool(np.all(np.isfinite(obs))) and math.isfinite(cost)
+        terminated = not finite or bool(np.any(np.abs(obs) > self.observation_space.high))
+        if not finite:
+            self._state[:] = previous
+            obs = self._last_obs.copy()
+            cost = 0.0
+        if terminated:
+            obs = np.clip(obs, self.observation_space.low, self.observation_space.high)
+            reward = -cost - self.failure_penalty
+        else:
+            reward = -cost
+        self._last_obs = obs
+        info = self._info(np.array([delta_cmd, u_mbar]), cost, kicks, bool(self._hits[0]), rate_limited)
+        if terminated:
+            info["failure"] = "non-finite state" if not finite else "left the safe envelope"
+        return obs.copy(), reward, terminated, False, info
+
+    # ------------------------------------------------------------------------------------------
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn('render() called without render_mode; use gym.make("TowFish-v0", render_mode="rgb_array")')
+            return None
+        from towfish_env.rendering import draw_towfish
+
+        self._fig, frame = draw_towfish(self._fig, self.params, self._state[0], self._delta[0], self.speed, self.limits)
+        return frame
+
+    def _close_figure(self) -> None:
+        if self._fig is not None:
+            import matplotlib.pyplot as plt
+
+            plt.close(self._fig)
+            self._fig = None
+
+    def close(self) -> None:
+        self._close_figure()
