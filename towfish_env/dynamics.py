@@ -256,44 +256,46 @@ def _rhs(x, vbar, fbar, delta_s, u_mbar, p, out, rail_constraint):
 
 
 @register_jitable
-def _apply_rail_stop(x, vbar, fbar, p, scratch):
-    """Project a mass that passed a stop back onto it with a perfectly plastic impact.
+def _apply_rail_stop(x, p):
+    """Put a mass that passed a stop back on it, then stop it with a perfectly plastic impact.
 
-    The impact impulse acts along the rail only (internal to the vehicle), so it conserves the
-    system momentum and removes the kinetic energy ½ ṙ1² / (𝕀⁻¹)₄₄: energy is never created.
+    Both are internal to the vehicle: the body-axis momenta (P1, P3, Π2) are kept, so the
+    system's linear impulse is conserved, and the impact along the rail removes kinetic energy
+    ½ ṙ1² / (𝕀⁻¹)₄₄, never creates it. Returns True if the mass is on (or was past) a stop.
     """
     rail_max = p[P_RAIL_MAX]
-    r1 = x[5]
-    if r1 > rail_max or r1 < -rail_max:
-        x[5] = rail_max if r1 > 0.0 else -rail_max
-        if x[6] * x[5] > 0.0:
-            mbar = p[P_MBAR]
-            gam = p[P_GAMMA]
-            slip = p[P_SLIP_INERTIA]
-            r1 = x[5]
-            _, _, _, _, z1, z2, z3, z4 = _solve_spd4(
-                p[P_J] + mbar * (gam * gam + r1 * r1),
-                slip * mbar * gam,
-                -mbar * r1,
-                mbar * gam,
-                p[P_M1],
-                0.0,
-                mbar,
-                p[P_M3],
-                0.0,
-                mbar,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-            )
-            impulse = -x[6] / z4
-            x[2] += impulse * z1
-            x[3] += impulse * z2
-            x[4] += impulse * z3
-            x[6] = 0.0
-        return True
-    return False
+    r_old = x[5]
+    if -rail_max < r_old < rail_max:
+        return False
+    if r_old == rail_max or r_old == -rail_max:
+        return True  # resting on the stop, held there by the constraint force in _rhs
+    mbar = p[P_MBAR]
+    gam = p[P_GAMMA]
+    c12 = p[P_SLIP_INERTIA] * mbar * gam
+    c14 = mbar * gam
+    omega, v1, v3, r1dot = x[2], x[3], x[4], x[6]  # deviation dv1 is fine: the v1 column of 𝕀 is free of r1
+    p_pitch = (p[P_J] + mbar * (gam * gam + r_old * r_old)) * omega + c12 * v1 - mbar * r_old * v3 + c14 * r1dot
+    p_surge = c12 * omega + p[P_M1] * v1 + mbar * r1dot
+    p_heave = -mbar * r_old * omega + p[P_M3] * v3
+    p_rail = c14 * omega + mbar * v1 + mbar * r1dot
+    r_new = rail_max if r_old > 0.0 else -rail_max
+    w1, w2, w3, w4, z1, z2, z3, z4 = _solve_spd4(
+        p[P_J] + mbar * (gam * gam + r_new * r_new), c12, -mbar * r_new, c14,
+        p[P_M1], 0.0, mbar, p[P_M3], 0.0, mbar,
+        p_pitch, p_surge, p_heave, p_rail,
+    )  # fmt: skip
+    if w4 * r_new > 0.0:  # still moving outward: impact impulse along the rail
+        impulse = -w4 / z4
+        w1 += impulse * z1
+        w2 += impulse * z2
+        w3 += impulse * z3
+        w4 = 0.0
+    x[2] = w1
+    x[3] = w2
+    x[4] = w3
+    x[5] = r_new
+    x[6] = w4
+    return True
 
 
 @register_jitable
@@ -382,7 +384,7 @@ def step_batch(states, deltas, vbars, fbars, delta_cmds, u_mbars, p, mass, dt, n
         for _ in range(n_substeps):
             delta = _fin_update(delta, delta_cmds[e], p, h)
             _rk4_substep(x, vbar, fbar, delta, u, p, h, k1, k2, k3, k4, xt)
-            if _apply_rail_stop(x, vbar, fbar, p, xt):
+            if _apply_rail_stop(x, p):
                 hit = 1.0
             running += _stage_cost(x, delta, u, vbar, length, force_scale, q_diag, r_diag)
         running -= 0.5 * _stage_cost(x, delta, u, vbar, length, force_scale, q_diag, r_diag)

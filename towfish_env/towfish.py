@@ -266,7 +266,8 @@ class TowFishEnv(gym.Env):
             self._state[0] = x0
         elif "initial_pitch_deg" in options:
             pitch = float(options["initial_pitch_deg"])
-            _check_range("options['initial_pitch_deg']", pitch, -90.0, 90.0)
+            bound = math.degrees(self.pitch_fail)
+            _check_range("options['initial_pitch_deg']", pitch, -bound, bound)
             self._state[0, 1] = math.radians(pitch)
         else:
             bound = self.initial_pitch_deg
@@ -276,6 +277,11 @@ class TowFishEnv(gym.Env):
             raise ValueError(f"options['state'][5] (r1={self._state[0, 5]}) is outside the rail stops ±{rail} m")
         self._delta[0] = 0.0
         self._last_obs = self._observation()
+        if not self.observation_space.contains(self._last_obs):
+            raise ValueError(
+                f"options['state'] {self._state[0].tolist()} is outside the safe envelope "
+                f"(nondimensional bounds ±{self.observation_space.high.tolist()})"
+            )
         if self.render_mode == "rgb_array":
             self._close_figure()
         return self._last_obs.copy(), self._info(np.zeros(2), 0.0, 0, False, False)
