@@ -200,7 +200,9 @@ def test_jacobians_match_central_finite_differences(speed, tail_pitch_damping):
 def test_tail_pitch_damping_adds_pitch_damping():
     a_off, _ = dynamics.linearize(TowFishParams(), 3.0)
     a_on, _ = dynamics.linearize(TowFishParams(tail_pitch_damping=True), 3.0)
-    assert a_off[2, 2] < 0.0 and a_on[2, 2] < a_off[2, 2]
+    # the paper's model has no pitch damping at trim; the tail term adds about −(l/2)² C_Lα q S / J
+    assert a_off[2, 2] == pytest.approx(0.0, abs=1e-12)
+    assert a_on[2, 2] < -10.0
 
 
 @pytest.mark.parametrize("speed", [0.5, 1.7, 3.0])
