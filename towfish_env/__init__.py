@@ -8,7 +8,7 @@ from gymnasium.envs.registration import register, registry
 
 from towfish_env.parameters import SPEED_RANGE, ActuatorLimits, Disturbances, TowFishParams
 
-__all__ = ["SPEED_RANGE", "ActuatorLimits", "Disturbances", "TowFishParams", "MAX_EPISODE_STEPS"]
+__all__ = ["MAX_EPISODE_STEPS", "SPEED_RANGE", "ActuatorLimits", "Disturbances", "TowFishParams"]
 __version__ = "0.1.0"
 
 MAX_EPISODE_STEPS = 600

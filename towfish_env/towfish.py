@@ -174,7 +174,9 @@ class TowFishEnv(gym.Env):
         if actuators not in ACTUATOR_SETS:
             raise ValueError(f"actuators={actuators!r} is not allowed; choose one of {ACTUATOR_SETS}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode={render_mode!r} is not allowed; choose one of {self.metadata['render_modes']}")
+            raise ValueError(
+                f"render_mode={render_mode!r} is not allowed; choose one of {self.metadata['render_modes']}"
+            )
         for name in ("fin_max_deg", "force_max"):
             if getattr(self.limits, name) is None:
                 raise ValueError(f"limits.{name} must be finite in the env: it scales the action in [-1, 1]")
@@ -307,7 +309,10 @@ class TowFishEnv(gym.Env):
     def step(self, action: np.ndarray):
         a = np.asarray(action, dtype=float).reshape(-1)
         if a.shape != self.action_space.shape:
-            raise ValueError(f"action must have shape {self.action_space.shape} for actuators={self.actuators!r}, got {np.shape(action)}")
+            raise ValueError(
+                f"action must have shape {self.action_space.shape} for actuators={self.actuators!r}, "
+                f"got {np.shape(action)}"
+            )
         if not np.all(np.isfinite(a)):
             raise ValueError(f"action contains NaN or inf: {action!r}")
         a = np.clip(a, -1.0, 1.0)
