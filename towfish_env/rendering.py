@@ -38,7 +38,7 @@ def draw_towfish(fig, params: TowFishParams, state: np.ndarray, delta: float, sp
     cable_end = nose + 1.5 * depressor_dir / np.linalg.norm(depressor_dir)
     ax.plot([nose[0], cable_end[0]], [nose[1], cable_end[1]], color="k", lw=1.5)
     tail = centre - half_l * axis
-    fin_angle = theta - delta  # positive δS deflects the trailing edge up (nose-down moment)
+    fin_angle = theta + delta  # positive δS: trailing edge down, tail lift up, nose-down moment
     fin_tip = tail - 0.35 * np.array([math.cos(fin_angle), math.sin(fin_angle)])
     ax.plot([tail[0], fin_tip[0]], [tail[1], fin_tip[1]], color="#1f4e79", lw=4)
     rail = limits.rail_max if limits.rail_max is not None else 0.25
