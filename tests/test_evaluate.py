@@ -1,0 +1,234 @@
+"""`towfish evaluate`: the suite, the one evaluation loop, its statistics, the CLI and shipped agents."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import yaml
+
+from agents import evaluate as ev
+from agents.cli import main as cli_main
+from agents.scenarios import EVAL_SEED_MIN, load_suite
+from towfish_env.lqr import LQRPolicy
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+# ---------------------------------------------------------------------------------------------
+# Suite
+# ---------------------------------------------------------------------------------------------
+
+
+def test_suite_v1_is_seeded_versioned_and_disjoint_from_training():
+    suite = load_suite("suite_v1")
+    assert suite.version == 1
+    assert {0.5, 3.0} <= set(suite.speeds)
+    seeds = [s for sc in suite.scenarios(0.5) for s in sc.seeds]
+    assert len(seeds) == len(set(seeds))
+    assert min(seeds) >= EVAL_SEED_MIN
+    random = [sc for sc in suite.scenarios(3.0) if sc.random]
+    assert random and all(len(sc.seeds) >= 50 for sc in random)
+    # The goal scenarios run with the default limits and impulses on.
+    for sc in suite.scenarios(0.5, only=suite.goal_scenarios):
+        assert sc.env_kwargs["kick_rate"] > 0
+        assert sc.limits == type(sc.limits)()
+
+
+def test_training_configs_stay_below_the_evaluation_seeds():
+    """Training (seed + rank) and model selection (eval_seed) never touch an evaluation seed."""
+    config = pytest.importorskip("agents.config")
+    paths = sorted((REPO / "configs").glob("*.yaml"))
+    if not paths:
+        pytest.skip("no training configs yet")
+    for path in paths:
+        cfg = config.load_config(path)
+        assert cfg.seed + cfg.n_envs < EVAL_SEED_MIN, path.name
+        assert cfg.eval_seed < EVAL_SEED_MIN, path.name
+
+
+def test_suite_rejects_training_seeds_and_unknown_keys(tmp_path):
+    raw = yaml.safe_load((REPO / "agents" / "scenarios" / "suite_v1.yaml").read_text())
+    raw["scenarios"][0]["seed_start"] = 5
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump(raw))
+    with pytest.raises(ValueError, match="seed_start 5"):
+        load_suite(bad)
+    raw = yaml.safe_load((REPO / "agents" / "scenarios" / "suite_v1.yaml").read_text())
+    raw["scenarios"][1]["env_kwargs"]["kick_speed"] = 1.0
+    bad.write_text(yaml.safe_dump(raw))
+    with pytest.raises(ValueError, match="kick_speed"):
+        load_suite(bad)
+    with pytest.raises(ValueError, match=r"allowed speeds: \[0.5"):
+        load_suite().scenarios(1.25)
+
+
+# ---------------------------------------------------------------------------------------------
+# The loop
+# ---------------------------------------------------------------------------------------------
+
+
+def _manual_cost(policy, scenario, seed: int) -> float:
+    """J = -(sum of rewards) by a plain gymnasium loop, independent of the batched evaluator."""
+    env = gym.make("TowFish-v0", speed=scenario.speed, actuators=policy.actuators, **scenario.env_kwargs)
+    obs, _ = env.reset(seed=seed, options=scenario.reset_options)
+    total, done = 0.0, False
+    while not done:
+        obs, reward, terminated, truncated, _ = env.step(policy.predict(obs)[0])
+        total -= reward
+        done = terminated or truncated
+    return total
+
+
+def test_lqr_evaluation_is_deterministic_and_matches_a_plain_loop(tmp_path):
+    a = ev.evaluate(["lqr"], [0.5], episodes=2, scenarios=["pitch15", "kicks"], progress=False)
+    b = ev.evaluate(["lqr"], [0.5], episodes=2, scenarios=["pitch15", "kicks"], progress=False)
+    key = (0.5, "kicks", "lqr:both:clipped")
+    costs = [e["J"] for e in a.episodes[key]]
+    assert costs == [e["J"] for e in b.episodes[key]]
+    assert costs[0] != costs[1]  # different seeds, different kick sequences
+    scenario = a.batches[key].scenario
+    for seed, j in zip(scenario.seeds, costs, strict=True):
+        assert j == pytest.approx(_manual_cost(LQRPolicy("both"), scenario, seed), rel=1e-9)
+    pitch = a.episodes[(0.5, "pitch15", "lqr:both:clipped")][0]
+    assert 0.0 < pitch["settling_s"] < 60.0
+    assert pitch["peak_pitch_deg"] == pytest.approx(15.0)
+
+    written = ev.write_outputs(a, tmp_path, "towfish evaluate --policy lqr --speed 0.5 --episodes 2", plots=False)
+    table = (tmp_path / "table_0.5ms.md").read_text()
+    assert "`lqr:both:clipped`" in table
+    assert f"{np.mean(costs):.2f}" in table
+    assert (tmp_path / "table_0.5ms.csv").read_text().startswith("speed,scenario,policy,n,J,J_ci95")
+    assert tmp_path / "summary.md" in written
+
+
+class _SingleObsOnly:
+    """A controller whose predict accepts only one observation (forces the unbatched path)."""
+
+    def __init__(self, inner):
+        self.inner = inner
+        self.actuators = inner.actuators
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        if np.ndim(obs) != 1:
+            raise ValueError("one observation at a time")
+        return self.inner.predict(obs)
+
+
+def test_batched_and_unbatched_policies_give_identical_episodes():
+    suite = load_suite()
+    (scenario,) = suite.scenarios(3.0, episodes=3, only=["pitch15_kicks"])
+    lqr = LQRPolicy("fins")
+    batched = ev.Entry("lqr:fins", "batched", "lqr", "fins", lqr)
+    single = ev.Entry("x", "single", "learned", "fins", _SingleObsOnly(lqr))
+    res_a, res_b = ev.run_scenario(batched, scenario), ev.run_scenario(single, scenario)
+    assert batched.batched is True and single.batched is False
+    np.testing.assert_array_equal(res_a.cost, res_b.cost)
+    np.testing.assert_array_equal(res_a.traces["theta_deg"], res_b.traces["theta_deg"])
+
+
+def test_learned_policy_gets_a_paired_lqr_reference_and_skips_lqr_only_scenarios():
+    zero = ev.Entry("zero", "zero", "learned", "mass", _SingleObsOnly(_Zero()))
+    out = ev.evaluate([zero], [0.5], episodes=3, progress=False)
+    labels = [e.label for e in out.entries]
+    assert labels == ["zero", "lqr:mass:clipped"]  # reference added automatically
+    assert (0.5, "pitch15_unlimited", "zero") not in out.episodes
+    assert (0.5, "pitch15_unlimited", "lqr:mass:clipped") in out.episodes
+    rows = {r["scenario"]: r for r in out.comparison}
+    assert set(rows) == {"pitch15", "kicks", "pitch15_kicks", "goal (pooled)"}
+    assert rows["goal (pooled)"]["n"] == 6
+    # A passive fish costs more than the LQR on the 15° case: the ratio says so.
+    assert rows["pitch15"]["ratio"] > 1.0
+
+
+class _Zero:
+    actuators = "mass"
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        return np.zeros(1, dtype=np.float32), None
+
+
+# ---------------------------------------------------------------------------------------------
+# Statistics
+# ---------------------------------------------------------------------------------------------
+
+
+def test_settling_time_uses_a_2_percent_band():
+    theta = np.array([15.0, 5.0, 1.0, 0.4, 0.29, -0.2, 0.1, 0.0])
+    assert ev.settling_time(theta, 0.1, 15.0) == pytest.approx(0.4)  # last sample outside 0.3° is index 3
+    assert math.isnan(ev.settling_time(np.array([15.0, 1.0, 0.5]), 0.1, 15.0))
+
+
+def test_mean_ci_and_paired_ratio():
+    rng = np.random.default_rng(1)
+    x = rng.normal(10.0, 2.0, size=400)
+    m, h = ev.mean_ci(x)
+    assert m == pytest.approx(x.mean()) and h == pytest.approx(1.96 * x.std(ddof=1) / 20, rel=0.01)
+    assert math.isnan(ev.mean_ci([3.0])[1])
+    ref = rng.lognormal(2.0, 0.5, size=200)
+    learned = 0.8 * ref * rng.lognormal(0.0, 0.05, size=200)
+    ratio, lo, hi = ev.ratio_of_means_ci(learned, ref)
+    assert ratio == pytest.approx(learned.mean() / ref.mean())
+    assert lo < ratio < hi and lo < 0.8 < hi and hi - lo < 0.05  # pairing removes the common variance
+
+
+# ---------------------------------------------------------------------------------------------
+# CLI
+# ---------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("policy", "message"),
+    [
+        ("nonsense", "unknown policy 'nonsense'"),
+        ("lqr:wings", "actuators 'wings'"),
+        ("lqr:both:magic", "LQR variant 'magic'"),
+        ("pretrained:does_not_exist", "no shipped agent 'does_not_exist'"),
+    ],
+)
+def test_cli_rejects_unknown_policies(policy, message, capsys, tmp_path):
+    code = cli_main(["evaluate", "--policy", policy, "--speed", "0.5", "--out", str(tmp_path), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert message in err and "pretrained:<name>" in err  # names the accepted forms
+
+
+@pytest.mark.parametrize("speed", ["1.25", "5"])
+def test_cli_rejects_unknown_speeds(speed, capsys, tmp_path):
+    code = cli_main(["evaluate", "--policy", "lqr", "--speed", speed, "--out", str(tmp_path), "--quiet"])
+    assert code == 2
+    assert "allowed speeds" in capsys.readouterr().err
+
+
+def test_cli_writes_tables_and_plots(tmp_path):
+    argv = ["evaluate", "--policy", "lqr", "--policy", "lqr:fins", "--speed", "3", "--episodes", "2"]
+    argv += ["--scenario", "pitch15", "--scenario", "kicks", "--out", str(tmp_path), "--quiet"]
+    code = cli_main(argv)
+    assert code == 0
+    for name in ("table_3ms.md", "table_3ms.csv", "episodes.csv", "summary.md", "history_pitch15_3ms.png", "J_box.png"):
+        assert (tmp_path / name).stat().st_size > 0, name
+    assert "--policy lqr --policy lqr:fins --speed 3" in (tmp_path / "summary.md").read_text()
+
+
+# ---------------------------------------------------------------------------------------------
+# Shipped agents
+# ---------------------------------------------------------------------------------------------
+
+
+def test_pretrained_agents_load_and_evaluate():
+    names = ev.available_pretrained()
+    if not names:
+        pytest.skip("no agents shipped yet")
+    for name in names:
+        entry = ev.make_entry(f"pretrained:{name}")
+        assert entry.kind == "learned" and entry.actuators in ("fins", "mass", "both")
+        folder = ev.pretrained_dir() / name
+        assert sum(p.stat().st_size for p in folder.iterdir()) < 2_000_000, f"{name} is too big to ship"
+        out = ev.evaluate([entry], [0.5, 3.0], episodes=2, scenarios=["pitch15", "kicks"], progress=False)
+        for speed in (0.5, 3.0):
+            eps = out.episodes[(speed, "kicks", entry.label)]
+            assert len(eps) == 2 and all(np.isfinite(e["J"]) for e in eps)
+        assert any(r["lqr"].startswith("lqr:") for r in out.comparison)
