@@ -1,0 +1,471 @@
+"""Training configs: rl-baselines3-zoo style YAML, validated with pydantic before anything runs.
+
+A config is one flat mapping, as in the zoo's ``hyperparams/*.yml`` (without the env-id level):
+the zoo keys (``n_timesteps``, ``policy``, ``n_envs``, ``normalize``, ``policy_kwargs``, the
+algorithm's own hyperparameters, schedules such as ``lin_3e-4``), plus ``algo`` (``ppo`` or
+``sac``), ``seed``, an ``env:`` section of ``TowFish-v0`` keyword arguments and the evaluation /
+checkpoint settings. Example::
+
+    algo: ppo
+    seed: 0
+    n_timesteps: !!float 1e6
+    policy: MlpPolicy
+    n_envs: 4
+    normalize: true
+    learning_rate: lin_1e-3
+    env:
+      speed: 0.5
+      actuators: both
+
+``load_config(path)`` returns a :class:`PPOConfig` or :class:`SACConfig` (both
+:class:`TrainConfig`); any unknown key, wrong type or out-of-range value raises
+:class:`ConfigError` naming the file, the key and what is allowed.
+"""
+
+from __future__ import annotations
+
+import ast
+import dataclasses
+import difflib
+import math
+import re
+from pathlib import Path
+from typing import Annotated, Any, ClassVar, Literal
+
+import yaml
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
+
+from towfish_env.parameters import SPEED_RANGE, ActuatorLimits, Disturbances, TowFishParams
+
+__all__ = [
+    "ConfigError",
+    "EnvConfig",
+    "NormalizeConfig",
+    "PPOConfig",
+    "PolicyKwargs",
+    "SACConfig",
+    "TrainConfig",
+    "load_config",
+    "parse_config",
+]
+
+ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu", "gelu", "silu")
+
+
+class ConfigError(ValueError):
+    """A training config failed validation; the message names the file, the key and what is allowed."""
+
+
+# ---------------------------------------------------------------------------------------------
+# Scalar types: YAML 1.1 reads ``1e6`` (no dot) as a string and the zoo writes ``!!float 1e6``
+# for counts, so counts accept any integral number or numeric string.
+def _to_int(value: Any) -> Any:
+    if isinstance(value, str):
+        try:
+            value = float(value)
+        except ValueError:
+            return value
+    if isinstance(value, float) and math.isfinite(value) and value.is_integer():
+        return int(value)
+    return value
+
+
+def _to_float(value: Any) -> Any:
+    if isinstance(value, str):
+        try:
+            return float(value)
+        except ValueError:
+            return value
+    return value
+
+
+Count = Annotated[int, BeforeValidator(_to_int)]
+Real = Annotated[float, BeforeValidator(_to_float)]
+
+_SCHEDULE = re.compile(r"^lin_([0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)$")
+
+
+def _check_schedule(value: Any) -> Any:
+    """A positive float, or the zoo's linear schedule string ``lin_<initial value>``."""
+    value = _to_float(value)
+    if isinstance(value, str):
+        match = _SCHEDULE.match(value)
+        if not match:
+            raise ValueError(
+                f"must be a positive number or a linear schedule 'lin_<value>' (e.g. lin_3e-4), got {value!r}"
+            )
+        if float(match.group(1)) <= 0:
+            raise ValueError(f"schedule {value!r} must start from a positive value")
+        return value
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
+        raise ValueError(f"must be a positive number or a linear schedule 'lin_<value>', got {value!r}")
+    return float(value)
+
+
+Schedule = Annotated[float | str, BeforeValidator(_check_schedule)]
+Gamma = Annotated[Real, Field(gt=0.0, le=1.0)]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", validate_default=True)
+
+
+# ---------------------------------------------------------------------------------------------
+def _zoo_literal(node: ast.AST) -> Any:
+    """Evaluate the zoo's ``"dict(net_arch=[64, 64], activation_fn=nn.ReLU)"`` without ``eval``."""
+    if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "dict" and not node.args:
+        return {kw.arg: _zoo_literal(kw.value) for kw in node.keywords}
+    if isinstance(node, ast.Attribute):  # nn.ReLU, th.nn.Tanh -> "relu", "tanh"
+        name = node.attr.lower()
+        return {"leakyrelu": "leaky_relu"}.get(name, name)
+    if isinstance(node, ast.Dict):
+        return {_zoo_literal(k): _zoo_literal(v) for k, v in zip(node.keys, node.values, strict=True)}
+    if isinstance(node, (ast.List, ast.Tuple)):
+        return [_zoo_literal(e) for e in node.elts]
+    return ast.literal_eval(node)
+
+
+def _parse_zoo_string(value: Any) -> Any:
+    if not isinstance(value, str):
+        return value
+    try:
+        return _zoo_literal(ast.parse(value.strip(), mode="eval").body)
+    except (SyntaxError, ValueError, TypeError) as exc:
+        raise ValueError(f"could not parse {value!r} as a zoo-style dict(...) / {{...}} literal: {exc}") from None
+
+
+class PolicyKwargs(_Strict):
+    """``policy_kwargs``: a mapping, or the zoo's string form ``"dict(net_arch=[64, 64], ...)"``."""
+
+    net_arch: list[Count] | dict[Literal["pi", "vf", "qf"], list[Count]] | None = None
+    activation_fn: Literal[ACTIVATIONS] | None = None
+    log_std_init: Real | None = None
+    ortho_init: bool | None = None
+    full_std: bool | None = None
+    use_expln: bool | None = None
+    squash_output: bool | None = None
+    n_critics: Annotated[Count, Field(ge=1, le=10)] | None = None
+    share_features_extractor: bool | None = None
+
+    @field_validator("net_arch")
+    @classmethod
+    def _positive_layers(cls, value: Any) -> Any:
+        layers = value.values() if isinstance(value, dict) else [value] if value is not None else []
+        for arch in layers:
+            if any(n < 1 for n in arch):
+                raise ValueError(f"layer sizes must be >= 1, got {arch}")
+        return value
+
+
+class NormalizeConfig(_Strict):
+    """``VecNormalize`` settings; ``normalize: true`` means the defaults below."""
+
+    norm_obs: bool = True
+    norm_reward: bool = True
+    clip_obs: Annotated[Real, Field(gt=0.0)] = 10.0
+    clip_reward: Annotated[Real, Field(gt=0.0)] = 10.0
+
+
+# ---------------------------------------------------------------------------------------------
+_PHYSICAL_CLASSES = (TowFishParams, ActuatorLimits, Disturbances)
+_PHYSICAL_FIELDS = {f.name: (cls, f) for cls in _PHYSICAL_CLASSES for f in dataclasses.fields(cls)}
+_SPEED_LO, _SPEED_HI = SPEED_RANGE
+Speed = Annotated[Real, Field(ge=_SPEED_LO, le=_SPEED_HI)]
+
+
+def _matches_annotation(value: Any, annotation: str) -> bool:
+    """Whether ``value`` fits a dataclass field annotation such as ``"float | None"``."""
+    allowed = {t.strip() for t in annotation.split("|")}
+    if value is None or isinstance(value, bool):
+        return ("None" if value is None else "bool") in allowed
+    if isinstance(value, int):
+        return bool(allowed & {"int", "float"})
+    return isinstance(value, float) and "float" in allowed
+
+
+class EnvConfig(BaseModel):
+    """``env:``: keyword arguments of ``gym.make("TowFish-v0", **env)``.
+
+    Besides the named fields, any field of :class:`TowFishParams`, :class:`ActuatorLimits` or
+    :class:`Disturbances` may be given flat (``fin_max_deg: 20``, ``kick_rate: 0.0``). The whole
+    section is finally checked by constructing the env, so every range the env enforces applies.
+    """
+
+    model_config = ConfigDict(extra="allow")
+
+    speed: Speed | tuple[Speed, Speed] | None = Field(
+        default=None, description="m/s in [0.5, 3]; [lo, hi] or null = drawn per episode"
+    )
+    actuators: Literal["fins", "mass", "both"] = "both"
+    initial_pitch_deg: Annotated[Real, Field(ge=0.0, le=90.0)] | None = None
+    pitch_fail_deg: Annotated[Real, Field(gt=0.0, le=90.0)] | None = None
+    depth_fail: Annotated[Real, Field(gt=0.0)] | None = None
+    failure_penalty: Annotated[Real, Field(ge=0.0)] | None = None
+    dt: Annotated[Real, Field(gt=0.0, le=1.0)] | None = None
+    n_substeps: Annotated[Count, Field(ge=1, le=1000)] | None = None
+    q_diag: Annotated[list[Annotated[Real, Field(ge=0.0)]], Field(min_length=7, max_length=7)] | None = None
+    r_diag: Annotated[list[Annotated[Real, Field(ge=0.0)]], Field(min_length=2, max_length=2)] | None = None
+    params: dict[str, Any] | None = None
+    limits: dict[str, Any] | None = None
+    disturbances: dict[str, Any] | None = None
+
+    @field_validator("speed")
+    @classmethod
+    def _ordered(cls, value: Any) -> Any:
+        if isinstance(value, tuple) and value[0] > value[1]:
+            raise ValueError(f"speed range [lo, hi] needs lo <= hi, got {list(value)}")
+        return value
+
+    @model_validator(mode="after")
+    def _physical_fields(self) -> EnvConfig:
+        for name, value in (self.model_extra or {}).items():
+            if name not in _PHYSICAL_FIELDS:
+                close = difflib.get_close_matches(name, [*type(self).model_fields, *_PHYSICAL_FIELDS], n=1)
+                hint = f" (did you mean {close[0]!r}?)" if close else ""
+                allowed = sorted([*type(self).model_fields, *_PHYSICAL_FIELDS])
+                raise ValueError(f"unknown TowFish-v0 argument {name!r}{hint}; allowed: {allowed}")
+            owner, f = _PHYSICAL_FIELDS[name]
+            if not _matches_annotation(value, str(f.type)):
+                raise ValueError(f"{name} ({owner.__name__} field) must be {f.type}, got {value!r}")
+        # The env is the single source of truth for its ranges: build it once, then drop it.
+        from towfish_env.towfish import TowFishEnv
+
+        try:
+            TowFishEnv(**self.kwargs()).close()
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"TowFish-v0 rejects these arguments: {exc}") from None
+        return self
+
+    def kwargs(self) -> dict[str, Any]:
+        """The dict for ``gym.make("TowFish-v0", **kwargs)`` (unset options left to the env's defaults)."""
+        out = self.model_dump(mode="python", exclude_none=True)
+        if isinstance(out.get("speed"), tuple):
+            out["speed"] = tuple(out["speed"])
+        return out
+
+
+# ---------------------------------------------------------------------------------------------
+class TrainConfig(_Strict):
+    """Keys shared by every algorithm (zoo names where the zoo has one)."""
+
+    algo: str
+    seed: Annotated[Count, Field(ge=0, le=2**32 - 1)] = 0
+    n_timesteps: Annotated[Count, Field(ge=1, le=10**9)]
+    policy: Literal["MlpPolicy"] = "MlpPolicy"
+    n_envs: Annotated[Count, Field(ge=1, le=256)] = 1
+    normalize: NormalizeConfig | None = None
+    policy_kwargs: Annotated[PolicyKwargs | None, BeforeValidator(_parse_zoo_string)] = None
+    learning_rate: Schedule = 3e-4
+    gamma: Gamma = 0.99
+    use_sde: bool = False
+    sde_sample_freq: Annotated[Count, Field(ge=-1)] = -1
+    env: EnvConfig = Field(default_factory=EnvConfig)
+    # Evaluation and checkpoints, in total env steps (divided by n_envs for the callbacks).
+    eval_freq: Annotated[Count, Field(ge=1)] = 10_000
+    n_eval_episodes: Annotated[Count, Field(ge=1, le=1000)] = 5
+    eval_seed: Annotated[Count, Field(ge=0, le=2**32 - 1)] = 10_000
+    save_freq: Annotated[Count, Field(ge=1)] = 50_000
+    device: Literal["cpu", "cuda", "auto"] = "cpu"
+    torch_threads: Annotated[Count, Field(ge=1, le=64)] = 1
+
+    ALGO_KEYS: ClassVar[tuple[str, ...]] = ()
+    """Keys passed to the SB3 algorithm constructor (besides policy, policy_kwargs, seed, device)."""
+
+    @field_validator("normalize", mode="before")
+    @classmethod
+    def _normalize_forms(cls, value: Any) -> Any:
+        value = _parse_zoo_string(value) if isinstance(value, str) else value
+        if value is True:
+            return {}
+        if value is False:
+            return None
+        return value
+
+    def algo_kwargs(self) -> dict[str, Any]:
+        """SB3 constructor kwargs, with schedules as zoo strings (train.py turns them into callables)."""
+        out = {k: getattr(self, k) for k in self.ALGO_KEYS}
+        if self.policy_kwargs is not None:
+            out["policy_kwargs"] = self.policy_kwargs.model_dump(exclude_none=True)
+        return out
+
+    def env_kwargs(self) -> dict[str, Any]:
+        return self.env.kwargs()
+
+    def to_yaml_dict(self) -> dict[str, Any]:
+        """The resolved config as plain YAML types (what ``RUN/config.yaml`` holds)."""
+        out = self.model_dump(mode="json", exclude={"env"})
+        out["env"] = self.env.model_dump(mode="json", exclude_none=True)
+        if out["policy_kwargs"] is not None:
+            out["policy_kwargs"] = self.policy_kwargs.model_dump(mode="json", exclude_none=True)
+        out["normalize"] = out["normalize"] if out["normalize"] is not None else False
+        return out
+
+
+class PPOConfig(TrainConfig):
+    """PPO hyperparameters (``stable_baselines3.PPO`` names and defaults)."""
+
+    algo: Literal["ppo"]
+    n_steps: Annotated[Count, Field(ge=2)] = 2048
+    batch_size: Annotated[Count, Field(ge=2)] = 64
+    n_epochs: Annotated[Count, Field(ge=1, le=1000)] = 10
+    gae_lambda: Annotated[Real, Field(ge=0.0, le=1.0)] = 0.95
+    clip_range: Schedule = 0.2
+    clip_range_vf: Annotated[Real, Field(gt=0.0)] | None = None
+    normalize_advantage: bool = True
+    ent_coef: Annotated[Real, Field(ge=0.0)] = 0.0
+    vf_coef: Annotated[Real, Field(ge=0.0)] = 0.5
+    max_grad_norm: Annotated[Real, Field(gt=0.0)] = 0.5
+    target_kl: Annotated[Real, Field(gt=0.0)] | None = None
+
+    ALGO_KEYS: ClassVar[tuple[str, ...]] = (
+        "learning_rate",
+        "n_steps",
+        "batch_size",
+        "n_epochs",
+        "gamma",
+        "gae_lambda",
+        "clip_range",
+        "clip_range_vf",
+        "normalize_advantage",
+        "ent_coef",
+        "vf_coef",
+        "max_grad_norm",
+        "use_sde",
+        "sde_sample_freq",
+        "target_kl",
+    )
+
+    @model_validator(mode="after")
+    def _batch_fits_rollout(self) -> PPOConfig:
+        rollout = self.n_steps * self.n_envs
+        if self.batch_size > rollout:
+            raise ValueError(f"batch_size={self.batch_size} must be <= n_steps * n_envs = {rollout}")
+        return self
+
+
+def _check_ent_coef(value: Any) -> Any:
+    value = _to_float(value)
+    if isinstance(value, str):
+        if value == "auto" or re.fullmatch(r"auto_[0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?", value):
+            return value
+        raise ValueError(f"ent_coef must be a number >= 0, 'auto' or 'auto_<initial value>', got {value!r}")
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or value < 0:
+        raise ValueError(f"ent_coef must be a number >= 0, 'auto' or 'auto_<initial value>', got {value!r}")
+    return float(value)
+
+
+class SACConfig(TrainConfig):
+    """SAC hyperparameters (``stable_baselines3.SAC`` names and defaults)."""
+
+    algo: Literal["sac"]
+    buffer_size: Annotated[Count, Field(ge=1)] = 1_000_000
+    learning_starts: Annotated[Count, Field(ge=0)] = 100
+    batch_size: Annotated[Count, Field(ge=1)] = 256
+    tau: Annotated[Real, Field(gt=0.0, le=1.0)] = 0.005
+    train_freq: Annotated[Count, Field(ge=1)] = 1
+    gradient_steps: Annotated[Count, Field(ge=-1)] = 1
+    ent_coef: Annotated[float | str, BeforeValidator(_check_ent_coef)] = "auto"
+    target_update_interval: Annotated[Count, Field(ge=1)] = 1
+    target_entropy: Annotated[float | Literal["auto"], BeforeValidator(_to_float)] = "auto"
+    use_sde_at_warmup: bool = False
+
+    ALGO_KEYS: ClassVar[tuple[str, ...]] = (
+        "learning_rate",
+        "buffer_size",
+        "learning_starts",
+        "batch_size",
+        "tau",
+        "gamma",
+        "train_freq",
+        "gradient_steps",
+        "ent_coef",
+        "target_update_interval",
+        "target_entropy",
+        "use_sde",
+        "sde_sample_freq",
+        "use_sde_at_warmup",
+    )
+
+    @field_validator("gradient_steps")
+    @classmethod
+    def _not_zero(cls, value: int) -> int:
+        if value == 0:
+            raise ValueError("gradient_steps must be >= 1, or -1 (as many as env steps)")
+        return value
+
+
+CONFIG_CLASSES: dict[str, type[TrainConfig]] = {"ppo": PPOConfig, "sac": SACConfig}
+
+
+# ---------------------------------------------------------------------------------------------
+def _model_at(cls: type[BaseModel], loc: tuple) -> type[BaseModel] | None:
+    """The pydantic model class that owns the key at ``loc[:-1]`` (for listing allowed keys)."""
+    for part in loc[:-1]:
+        field = cls.model_fields.get(part) if isinstance(part, str) else None
+        if field is None:
+            return None
+        candidates = [a for a in getattr(field.annotation, "__args__", (field.annotation,)) if isinstance(a, type)]
+        models = [a for a in candidates if issubclass(a, BaseModel)]
+        if not models:
+            return None
+        cls = models[0]
+    return cls
+
+
+def _format_errors(source: str, cls: type[BaseModel], error: ValidationError) -> str:
+    by_key: dict[str, list[str]] = {}
+    for err in error.errors():
+        # Drop pydantic's union-branch tags ("list[int]", "function-after[...]") from the location.
+        loc = tuple(p for p in err["loc"] if not (isinstance(p, str) and ("[" in p or "(" in p)))
+        key = ".".join(str(p) for p in loc) or "(top level)"
+        if err["type"] == "extra_forbidden":
+            owner = _model_at(cls, loc)
+            allowed = sorted(owner.model_fields) if owner else []
+            close = difflib.get_close_matches(str(loc[-1]), allowed, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            by_key.setdefault(key, []).append(f"unknown key{hint}; allowed keys: {', '.join(allowed)}")
+            continue
+        msg = err["msg"].removeprefix("Value error, ")
+        given = err.get("input")
+        if not (isinstance(given, dict) or err["type"] == "missing" or "got " in msg):
+            msg += f" (got {given!r})"
+        if msg not in by_key.setdefault(key, []):
+            by_key[key].append(msg)
+    lines = [f"  {key}: " + "; or ".join(msgs) for key, msgs in by_key.items()]
+    return f"{source}: invalid training config\n" + "\n".join(lines)
+
+
+def parse_config(data: Any, source: str = "<config>") -> TrainConfig:
+    """Validate a config mapping; raise :class:`ConfigError` naming ``source``, the key and what is allowed."""
+    if not isinstance(data, dict):
+        raise ConfigError(f"{source}: a training config must be a YAML mapping of keys, got {type(data).__name__}")
+    algo = data.get("algo")
+    if algo not in CONFIG_CLASSES:
+        raise ConfigError(f"{source}: algo: must be one of {sorted(CONFIG_CLASSES)} (got {algo!r})")
+    cls = CONFIG_CLASSES[algo]
+    try:
+        return cls.model_validate(data)
+    except ValidationError as exc:
+        raise ConfigError(_format_errors(source, cls, exc)) from None
+
+
+def load_config(path: str | Path, **overrides: Any) -> TrainConfig:
+    """Read and validate a YAML training config; ``overrides`` (e.g. ``seed=3``) replace top-level keys."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"{path}: no such config file")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML: {exc}") from None
+    if isinstance(data, dict):
+        data = {**data, **{k: v for k, v in overrides.items() if v is not None}}
+    return parse_config(data, str(path))

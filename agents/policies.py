@@ -1,0 +1,140 @@
+"""Load trained runs as controllers that act on the raw TowFish-v0 observation.
+
+    policy = load_trained("runs/ppo_sampling")            # best_model.zip, else final_model.zip
+    action, _ = policy.predict(obs)  # obs from gym.make("TowFish-v0", **policy.env_kwargs)
+
+A run folder (``towfish train``) or a shipped agent folder (``agents/pretrained/<name>/``: only
+``config.yaml``, a model zip and its VecNormalize pickle) both work. The frozen VecNormalize
+observation statistics are applied here, so no training env is needed.
+"""
+
+from __future__ import annotations
+
+import pickle
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import yaml
+
+__all__ = ["TrainedPolicy", "load_trained"]
+
+_MODEL_FILES = {
+    "best": ("best_model.zip", "best_vecnormalize.pkl"),
+    "final": ("final_model.zip", "vecnormalize.pkl"),
+}
+
+
+class TrainedPolicy:
+    """A trained SB3 agent with its frozen observation normalization.
+
+    Attributes: ``name`` (the run folder's name), ``algo`` (``"ppo"``/``"sac"``), ``env_kwargs``
+    (for ``gym.make("TowFish-v0", **env_kwargs)``), ``actuators``, ``config`` (the resolved
+    training config), ``model`` (the SB3 model) and ``model_path``.
+    """
+
+    def __init__(
+        self,
+        model: Any,
+        config: dict[str, Any],
+        name: str,
+        model_path: Path,
+        obs_mean: np.ndarray | None = None,
+        obs_var: np.ndarray | None = None,
+        clip_obs: float = 10.0,
+        epsilon: float = 1e-8,
+    ) -> None:
+        self.model = model
+        self.config = config
+        self.name = name
+        self.model_path = model_path
+        self.algo: str = config["algo"]
+        self.env_kwargs: dict[str, Any] = dict(config.get("env") or {})
+        if isinstance(self.env_kwargs.get("speed"), list):
+            self.env_kwargs["speed"] = tuple(self.env_kwargs["speed"])
+        self.actuators: str = self.env_kwargs.get("actuators", "both")
+        self._mean = None if obs_mean is None else np.asarray(obs_mean, dtype=np.float64)
+        self._std = None if obs_var is None else np.sqrt(np.asarray(obs_var, dtype=np.float64) + epsilon)
+        self._clip = float(clip_obs)
+
+    def normalize_obs(self, obs: np.ndarray) -> np.ndarray:
+        """The observation as the network saw it in training (VecNormalize, frozen)."""
+        obs = np.asarray(obs, dtype=np.float32)
+        if self._mean is None:
+            return obs
+        return np.clip((obs - self._mean) / self._std, -self._clip, self._clip).astype(np.float32)
+
+    def predict(
+        self,
+        obs: np.ndarray,
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, None]:
+        """Action in [-1, 1] for a raw observation of shape (9,) or a batch (n, 9); SB3's signature."""
+        obs = np.asarray(obs)
+        if obs.shape[-1:] != (9,) or obs.ndim not in (1, 2):
+            raise ValueError(f"obs must have shape (9,) or (n, 9) (raw TowFish-v0 observation), got {obs.shape}")
+        action, _ = self.model.predict(self.normalize_obs(obs), deterministic=deterministic)
+        return np.asarray(action, dtype=np.float32), None
+
+    def __repr__(self) -> str:
+        model = self.model_path.name
+        return f"TrainedPolicy(name={self.name!r}, algo={self.algo!r}, actuators={self.actuators!r}, model={model!r})"
+
+
+def _read_obs_stats(path: Path) -> tuple[np.ndarray | None, np.ndarray | None, float, float]:
+    # A VecNormalize pickle unpickles without its venv (SB3 drops it in __getstate__).
+    with open(path, "rb") as f:
+        vec_normalize = pickle.load(f)
+    if not getattr(vec_normalize, "norm_obs", True):
+        return None, None, 10.0, 1e-8
+    rms = vec_normalize.obs_rms
+    return rms.mean, rms.var, float(vec_normalize.clip_obs), float(vec_normalize.epsilon)
+
+
+def load_trained(run_dir: str | Path, which: Literal["best", "final"] = "best") -> TrainedPolicy:
+    """Load a run folder or a shipped agent folder as a :class:`TrainedPolicy`.
+
+    ``which="best"`` takes ``best_model.zip`` (+ ``best_vecnormalize.pkl``) and falls back to
+    ``final_model.zip`` (+ ``vecnormalize.pkl``) when there is no best model.
+    """
+    if which not in _MODEL_FILES:
+        raise ValueError(f"which={which!r} is not allowed; choose 'best' or 'final'")
+    run_dir = Path(run_dir)
+    config_path = run_dir / "config.yaml"
+    if not config_path.is_file():
+        raise FileNotFoundError(f"{run_dir} is not a trained run: no config.yaml")
+    config = yaml.safe_load(config_path.read_text())
+    if not isinstance(config, dict) or config.get("algo") not in ("ppo", "sac"):
+        raise ValueError(f"{config_path}: 'algo' must be 'ppo' or 'sac'")
+
+    order = [which, "final"] if which == "best" else ["final"]
+    for kind in order:
+        model_name, stats_name = _MODEL_FILES[kind]
+        if (run_dir / model_name).is_file():
+            break
+    else:
+        raise FileNotFoundError(f"{run_dir}: no {' or '.join(_MODEL_FILES[k][0] for k in order)}")
+    model_path = run_dir / model_name
+
+    stats: tuple = (None, None, 10.0, 1e-8)
+    normalize = config.get("normalize")
+    if normalize and (normalize is True or normalize.get("norm_obs", True)):
+        stats_path = run_dir / stats_name
+        if not stats_path.is_file():
+            raise FileNotFoundError(
+                f"{run_dir}: {model_name} was trained with normalized observations but {stats_name} is missing"
+            )
+        stats = _read_obs_stats(stats_path)
+
+    import torch
+    from stable_baselines3 import PPO, SAC
+
+    torch.set_num_threads(1)  # inference on a 9-input MLP: extra threads only cost
+    algo = {"ppo": PPO, "sac": SAC}[config["algo"]]
+    # Schedules are only needed to keep training; replacing them avoids unpickling closures
+    # across Python/SB3 versions (rl-zoo's enjoy.py does the same).
+    custom = {"learning_rate": 0.0, "lr_schedule": lambda _: 0.0, "clip_range": lambda _: 0.0}
+    model = algo.load(model_path, device="cpu", custom_objects=custom)
+    return TrainedPolicy(model, config, run_dir.name, model_path, *stats)

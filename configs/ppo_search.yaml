@@ -1,0 +1,35 @@
+# PPO at search speed (3 m/s): fast dynamics (time scale l/V = 0.67 s = 7 control steps).
+# Recipe of ppo_sampling.yaml (rl-zoo's Pendulum-v1 PPO, adapted) with gamma 0.98: the fast plant
+# settles within a few dozen steps, so a 50-step horizon suffices and lowers the variance.
+algo: ppo
+seed: 0
+n_timesteps: !!float 2e6
+policy: MlpPolicy
+n_envs: 4
+normalize: true
+n_steps: 1024
+batch_size: 256
+n_epochs: 10
+gamma: 0.98
+gae_lambda: 0.95
+learning_rate: lin_1e-3
+clip_range: 0.2
+ent_coef: 0.0
+use_sde: true
+sde_sample_freq: 4
+policy_kwargs:
+  net_arch: [64, 64]
+  log_std_init: -2.0
+  ortho_init: false
+eval_freq: 50000
+n_eval_episodes: 10
+save_freq: 200000
+env:
+  speed: 3.0
+  actuators: both
+  initial_pitch_deg: 15.0
+  fin_max_deg: 25.0
+  fin_rate_deg_s: 60.0
+  force_max: 200.0
+  kick_rate: 0.1
+  kick_std_deg_s: 10.0
