@@ -187,6 +187,60 @@ def _check_learned_limits(entry: Entry, scenario: Scenario) -> str | None:
     return None
 
 
+def ship_pretrained(run_dir: str | Path, name: str, which: str = "best", root: Path | None = None) -> Path:
+    """Copy a ``towfish train`` run into ``agents/pretrained/<name>/`` as a small shipped agent.
+
+    Keeps config.yaml, the chosen model zip (``which``: "best" or "final") with its VecNormalize
+    pickle, and writes ``provenance.yaml`` (source run, training summary). The optimizer moments
+    are dropped from the zip (inference does not need them; they are 2/3 of its size); the
+    shipped model is checked to predict exactly like the original.
+    """
+    import json
+    import shutil
+
+    import torch
+    import yaml
+
+    from agents.policies import _MODEL_FILES, load_trained
+
+    run_dir = Path(run_dir)
+    original = load_trained(run_dir, which=which)
+    kind = "best" if original.model_path.name == _MODEL_FILES["best"][0] else "final"
+    model_name, stats_name = _MODEL_FILES[kind]
+    dest = (root or pretrained_dir()) / name
+    if dest.exists():
+        shutil.rmtree(dest)
+    dest.mkdir(parents=True)
+    shutil.copy2(run_dir / "config.yaml", dest / "config.yaml")
+    if (run_dir / stats_name).is_file():
+        shutil.copy2(run_dir / stats_name, dest / stats_name)
+    model = original.model
+    for attr in ("actor", "critic", "policy"):
+        optimizer = getattr(getattr(model, attr, None), "optimizer", None)
+        if optimizer is not None:
+            optimizer.state.clear()
+    if getattr(model, "ent_coef_optimizer", None) is not None:
+        model.ent_coef_optimizer.state.clear()
+    model.save(dest / model_name)
+    shipped = load_trained(dest, which=kind)
+    probe = (0.1 * np.random.default_rng(0).standard_normal((64, 9))).astype(np.float32)
+    with torch.no_grad():
+        same = np.array_equal(original.predict(probe)[0], shipped.predict(probe)[0])
+    if not same:
+        raise RuntimeError(f"shipped {name} does not reproduce {run_dir}'s actions")
+    summary = run_dir / "summary.json"
+    provenance = {
+        "name": name,
+        "source_run": str(run_dir),
+        "checkpoint": kind,
+        "algo": original.algo,
+        "actuators": original.actuators,
+        "training_summary": json.loads(summary.read_text()) if summary.is_file() else None,
+    }
+    (dest / "provenance.yaml").write_text(yaml.safe_dump(provenance, sort_keys=False))
+    return dest
+
+
 # ----------------------------------------------------------------------------------------------
 # The evaluation loop
 # ----------------------------------------------------------------------------------------------
