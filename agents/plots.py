@@ -50,27 +50,32 @@ def plot_histories(batches: list[EpisodeBatch], path: Path, episode: int = 0, ti
 
 
 def plot_costs(ev: Evaluation, path: Path, scenario_ids: tuple[str, ...]) -> Path:
-    """Box plot of the per-episode J of every policy, one panel per speed (log scale)."""
-    n = len(ev.speeds)
-    fig, axes = plt.subplots(1, n, figsize=(max(4.5, 3.8 * n), 4.2), squeeze=False, constrained_layout=True)
-    for ax, speed in zip(axes[0], ev.speeds, strict=True):
-        data, labels = [], []
-        for e in ev.entries:
-            js = [ep["J"] for sid in scenario_ids for ep in ev.episodes.get((speed, sid, e.label), [])]
-            if js:
-                data.append(js)
-                labels.append(e.label)
-        if not data:
-            ax.set_visible(False)
-            continue
-        ax.boxplot(data, showmeans=True, meanprops={"marker": "D", "markerfacecolor": "w", "markeredgecolor": "k"})
-        ax.set_xticks(range(1, len(labels) + 1), labels, rotation=30, ha="right", fontsize=8)
-        if min(min(d) for d in data) > 0:
-            ax.set_yscale("log")
-        ax.set_title(f"V̄ = {speed:g} m/s", fontsize=10)
-        ax.grid(alpha=0.3, axis="y")
-    axes[0][0].set_ylabel("J per episode (◇ = mean)")
-    fig.suptitle(f"cost J on {', '.join(scenario_ids)} ({ev.suite.name})", fontsize=10)
+    """Box plots of the per-episode J of every policy: one row per scenario, one column per speed."""
+    rows, cols = len(scenario_ids), len(ev.speeds)
+    fig, axes = plt.subplots(
+        rows, cols, figsize=(max(4.5, 3.8 * cols), 3.6 * rows), squeeze=False, constrained_layout=True
+    )
+    for r, sid in enumerate(scenario_ids):
+        for c, speed in enumerate(ev.speeds):
+            ax = axes[r][c]
+            data, labels = [], []
+            for e in ev.entries:
+                js = [ep["J"] for ep in ev.episodes.get((speed, sid, e.label), [])]
+                if js:
+                    data.append(js)
+                    labels.append(e.label)
+            if not data:
+                ax.set_visible(False)
+                continue
+            means = {"marker": "D", "markerfacecolor": "w", "markeredgecolor": "k"}
+            ax.boxplot(data, showmeans=True, meanprops=means)
+            ax.set_xticks(range(1, len(labels) + 1), labels, rotation=30, ha="right", fontsize=8)
+            if min(min(d) for d in data) > 0:
+                ax.set_yscale("log")
+            ax.set_title(f"{sid}, V̄ = {speed:g} m/s", fontsize=10)
+            ax.grid(alpha=0.3, axis="y")
+        axes[r][0].set_ylabel("J per episode (◇ = mean)")
+    fig.suptitle(f"cost J per episode ({ev.suite.name}, default limits and impulses)", fontsize=10)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
