@@ -29,6 +29,7 @@ Variants (``LQRPolicy.variants``):
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import math
 from typing import NamedTuple
@@ -39,6 +40,11 @@ import scipy.linalg
 
 from towfish_env import dynamics
 from towfish_env.parameters import SPEED_RANGE, ActuatorLimits, TowFishParams, _check_range
+
+try:
+    from threadpoolctl import threadpool_limits
+except ImportError:  # only a speed-up
+    threadpool_limits = None
 
 PAPER_Q = (1000.0, 1000.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 """Diagonal of the paper's state weight Q (nondimensional state): depth and pitch only."""
@@ -52,6 +58,8 @@ DEFAULT_DT = 0.1
 """Control period (s) of TowFish-v0 the policy's gains are designed for (sampled-data LQR)."""
 DEFAULT_SPEED_GRID = tuple(float(v) for v in np.round(np.linspace(SPEED_RANGE[0], SPEED_RANGE[1], 26), 10))
 """Gain-schedule grid: 0.5 … 3 m/s every 0.1 m/s."""
+LOWGAIN_SPEED_GRID = tuple(float(v) for v in np.round(np.linspace(SPEED_RANGE[0], SPEED_RANGE[1], 11), 10))
+"""Coarser grid (every 0.25 m/s) for the lowgain design, whose penalty search costs ~0.1 s a speed."""
 SPEED_MID = 0.5 * (SPEED_RANGE[0] + SPEED_RANGE[1])
 SPEED_HALF = 0.5 * (SPEED_RANGE[1] - SPEED_RANGE[0])
 
@@ -66,17 +74,25 @@ class LQRDesign(NamedTuple):
     speed: float
     actuators: str
     gain: np.ndarray
-    """K (n_act × 7), physical units: u = −K x with u in (rad, N)."""
+    """K (n_act × 7), physical units: u = −K x with u in (rad, N). With ``fin_state``: K (n_act × 8)
+    on z = [x, δS_applied] and the first input is the fin rate δ̇S (rad/s) instead of δS."""
     gain_nd: np.ndarray
-    """K̃ (n_act × 7) on the nondimensional state and input."""
+    """K̃ on the nondimensional state and input (same shape as ``gain``)."""
     riccati: np.ndarray
-    """S (7 × 7), nondimensional: the optimal cost (3) from x̃0 is ½ x̃0ᵀ S x̃0."""
+    """S (7 × 7 or 8 × 8), nondimensional: the optimal cost (3) from x̃0 is ½ x̃0ᵀ S x̃0."""
     poles: np.ndarray
     """Closed-loop eigenvalues of the linearization, physical units (1/s)."""
     q: np.ndarray
     r: np.ndarray
     dt: float | None = None
     """Zero-order-hold period (s) the gain is designed for; None = continuous time (the paper)."""
+    fin_rate_weight: float | None = None
+    """Nondimensional penalty on the fin rate (dδS/dt̃)² if the fin angle is a state, else None."""
+
+    @property
+    def fin_state(self) -> bool:
+        """True for the fin-rate design: the applied fin angle is fed back, the fin rate commanded."""
+        return self.fin_rate_weight is not None
 
 
 def _check_actuators(actuators: str) -> tuple[int, ...]:
@@ -176,6 +192,7 @@ def lqr_design(
     q: np.ndarray | tuple | None = None,
     r: np.ndarray | tuple | None = None,
     dt: float | None = None,
+    fin_rate_weight: float | None = None,
 ) -> LQRDesign:
     """The paper's LQR at nominal speed ``speed`` (m/s) for one actuator set.
 
@@ -183,6 +200,9 @@ def lqr_design(
     nondimensional cost (3); default the paper's. Only the R entries of the used inputs matter.
     ``dt`` (s): design for a zero-order hold of that period (the env's control period) instead of
     the paper's continuous-time feedback; same cost (3), see :func:`solve_lqr`.
+    ``fin_rate_weight``: make the applied fin angle a state and its rate the input, penalized by
+    this nondimensional weight on (dδS/dt̃)² on top of cost (3) (the paper's R on δS becomes a
+    state weight): a design that can respect a fin slew-rate limit (``fins``/``both`` only).
     """
     _check_range("speed", float(speed), *SPEED_RANGE)
     if dt is not None:
@@ -191,11 +211,38 @@ def lqr_design(
     q_mat, r_mat = _weights(q, r, cols)
     a_nd, b_nd, tx, tu_all, ts = _nd_model(params, float(speed))
     context = f"speed={speed} m/s, actuators={actuators!r}" + ("" if dt is None else f", dt={dt} s")
-    k_nd, s, e = solve_lqr(a_nd, b_nd[:, cols], q_mat, r_mat, context, None if dt is None else dt / ts)
-    tu = tu_all[list(cols)]
-    gain = k_nd * tx[None, :] / tu[:, None]
+    if fin_rate_weight is None:
+        a, b, qq, rr = a_nd, b_nd[:, cols], q_mat, r_mat
+        tz, tv = tx, tu_all[list(cols)]
+    else:
+        if 0 not in cols:
+            raise ValueError(f"fin_rate_weight needs the fins; actuators={actuators!r} has none")
+        _check_range("fin_rate_weight", float(fin_rate_weight), 0.0, math.inf, open_low=True)
+        a, b = _fin_state_model(a_nd, b_nd, cols)
+        qq = scipy.linalg.block_diag(q_mat, r_mat[:1, :1])
+        rr = r_mat.copy()
+        rr[0, 0] = fin_rate_weight
+        tz = np.append(tx, 1.0)
+        tv = tu_all[list(cols)].copy()
+        tv[0] = ts  # fin rate: dδ/dt̃ = (l/V̄) dδ/dt
+        context += ", fin-rate design"
+    k_nd, s, e = solve_lqr(a, b, qq, rr, context, None if dt is None else dt / ts)
+    gain = k_nd * tz[None, :] / tv[:, None]
     poles = e / ts if dt is None else np.log(e.astype(complex)) / dt
-    return LQRDesign(float(speed), actuators, gain, k_nd, s, poles, q_mat, r_mat, dt)
+    rate_w = None if fin_rate_weight is None else float(fin_rate_weight)
+    return LQRDesign(float(speed), actuators, gain, k_nd, s, poles, qq, rr, dt, rate_w)
+
+
+def _fin_state_model(a_nd: np.ndarray, b_nd: np.ndarray, cols: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """z̃ = [x̃, δS], inputs [dδS/dt̃, ũ_m̄ (if used)]: the fin angle integrates its commanded rate."""
+    a = np.zeros((8, 8))
+    a[:7, :7] = a_nd
+    a[:7, 7] = b_nd[:, 0]
+    b = np.zeros((8, len(cols)))
+    b[7, 0] = 1.0
+    if len(cols) == 2:
+        b[:7, 1] = b_nd[:, 1]
+    return a, b
 
 
 def lqr_gain(
@@ -243,32 +290,65 @@ def design_state(params: TowFishParams, pitch_deg: float = 15.0) -> np.ndarray:
 
 def linear_peaks(
     params: TowFishParams, design: LQRDesign, x0: np.ndarray, duration_nd: float = 20.0
-) -> tuple[np.ndarray, float]:
-    """Peak |u_i| (physical, per used input) and peak |r1| (m) of the linear closed loop from x0.
+) -> dict[str, float]:
+    """Peaks of the linear closed loop from x0: |δS| (rad), |δ̇S| (rad/s, fin-rate design only),
+    |u_m̄| (N) and |r1| (m), as a dict with keys ``fin``, ``fin_rate``, ``force``, ``rail``.
 
     The linearization closed with ``design`` (continuous, or sampled with its ``dt``) is
     propagated exactly over ``duration_nd`` time units l/V̄.
     """
     a_nd, b_nd, tx, tu_all, ts = _nd_model(params, design.speed)
-    cols = list(ACTUATOR_INPUTS[design.actuators])
-    b = b_nd[:, cols]
+    cols = ACTUATOR_INPUTS[design.actuators]
+    if design.fin_state:
+        a, b = _fin_state_model(a_nd, b_nd, cols)
+        tv = tu_all[list(cols)].copy()
+        tv[0] = ts
+        z0 = np.append(np.asarray(x0) * tx, 0.0)
+    else:
+        a, b, tv = a_nd, b_nd[:, list(cols)], tu_all[list(cols)]
+        z0 = np.asarray(x0) * tx
     if design.dt is None:
         n_steps = 400
-        phi = scipy.linalg.expm((a_nd - b @ design.gain_nd) * duration_nd / n_steps)
+        phi = scipy.linalg.expm((a - b @ design.gain_nd) * duration_nd / n_steps)
     else:
         h = design.dt / ts
         n_steps = math.ceil(duration_nd / h)
-        ad, bd, *_ = _van_loan(a_nd, b, np.zeros((7, 7)), np.eye(len(cols)), h)
+        ad, bd, *_ = _van_loan(a, b, np.zeros(a.shape), np.eye(len(cols)), h)
         phi = ad - bd @ design.gain_nd
-    xs = np.empty((n_steps + 1, dynamics.N_STATE))
-    xs[0] = np.asarray(x0) * tx
+    zs = _propagate(phi, z0, n_steps)
+    v = np.abs(zs @ design.gain_nd.T) / tv
+    peaks = {"fin": 0.0, "fin_rate": 0.0, "force": 0.0, "rail": float(np.max(np.abs(zs[:, 5])) / tx[5])}
+    for j, i in enumerate(cols):
+        if i == 1:
+            peaks["force"] = float(np.max(v[:, j]))
+        elif design.fin_state:
+            peaks["fin_rate"] = float(np.max(v[:, j]))
+            peaks["fin"] = float(np.max(np.abs(zs[:, 7])))
+        else:
+            peaks["fin"] = float(np.max(v[:, j]))
+    return peaks
+
+
+def _propagate(phi: np.ndarray, z0: np.ndarray, n_steps: int) -> np.ndarray:
+    """z_k = Φᵏ z0 for k = 0 … n_steps, (n_steps + 1, n): by eigendecomposition when well
+    conditioned (one vectorized power), else step by step."""
+    w, vecs = np.linalg.eig(phi)
+    if np.linalg.cond(vecs) < 1e6:
+        c = np.linalg.solve(vecs, z0.astype(complex))
+        k = np.arange(n_steps + 1)[:, None]
+        return ((w[None, :] ** k) * c[None, :] @ vecs.T).real
+    zs = np.empty((n_steps + 1, z0.size))
+    zs[0] = z0
     for i in range(n_steps):
-        xs[i + 1] = phi @ xs[i]
-    u = (xs @ design.gain_nd.T) / tu_all[cols]
-    return np.max(np.abs(u), axis=0), float(np.max(np.abs(xs[:, 5])) / tx[5])
+        zs[i + 1] = phi @ zs[i]
+    return zs
 
 
-def saturation_aware_r(
+BASE_FIN_RATE_WEIGHT = 1e-3
+"""Starting nondimensional fin-rate penalty of the lowgain search (negligible next to R_δS = 100)."""
+
+
+def saturation_aware_weights(
     params: TowFishParams,
     speed: float,
     actuators: str,
@@ -277,63 +357,79 @@ def saturation_aware_r(
     r: np.ndarray | tuple | None = None,
     pitch_deg: float = 15.0,
     dt: float | None = None,
-    tolerance: float = 0.02,
-) -> np.ndarray:
-    """R diagonal (2 values) raised per input until the linear response to a ``pitch_deg``
-    initial pitch keeps |δS| ≤ fin_max, |u_m̄| ≤ force_max and |r1| ≤ rail_max.
+    tolerance: float = 0.05,
+) -> tuple[np.ndarray, float | None]:
+    """Input penalties tuned to the limits: (R diagonal (2,), fin-rate weight or None).
 
-    Each input's penalty multiplier s_i ≥ 1 is bisected in log-space (relative ``tolerance``)
-    with the others fixed, sweeping until no limit is violated: multipliers only grow, so the
-    sweep terminates. The rail stop is charged to the force input. Limits that are ``None``
-    are not constraints; the fin slew rate is left to the plant (a static feedback commands a
-    step at a disturbance whatever its gain, so no finite gain honours a rate limit).
+    The "lowgain" design. If the fins are used and ``limits.fin_rate_deg_s`` is finite, the fin
+    angle becomes a state and its rate the input (:func:`lqr_design` with ``fin_rate_weight``).
+    Each penalty is then raised by a multiplier s ≥ 1 until the *linear* response to a
+    ``pitch_deg`` initial pitch keeps its constraint: R_δS for |δS| ≤ fin_max, the rate weight
+    for |δ̇S| ≤ fin_rate, R_u for |u_m̄| ≤ force_max and |r1| ≤ rail_max. Multipliers are bisected
+    in log-space (relative ``tolerance``) one at a time and only grow, sweeping until every
+    constraint holds. Limits that are ``None`` are not constraints. This is an honest, local
+    guarantee: larger disturbances still saturate (the command is clipped as a safety net).
     """
     cols = _check_actuators(actuators)
-    base = np.asarray(PAPER_R if r is None else r, dtype=float)
-    if base.shape != (2,):
-        raise ValueError(f"r must be 2 diagonal values (δS, u_m̄) for the lowgain design, got shape {base.shape}")
+    base_r = np.asarray(PAPER_R if r is None else r, dtype=float)
+    if base_r.shape != (2,):
+        raise ValueError(f"r must be 2 diagonal values (δS, u_m̄) for the lowgain design, got shape {base_r.shape}")
     x0 = design_state(params, pitch_deg)
-    bounds = {0: None if limits.fin_max_deg is None else math.radians(limits.fin_max_deg), 1: limits.force_max}
-    rail = limits.rail_max
-    scale = np.ones(2)
+    fin_state = 0 in cols and limits.fin_rate_deg_s is not None
+    # knob -> (constraints it answers for, their bounds)
+    knobs: dict[str, dict[str, float]] = {}
+    if 0 in cols and limits.fin_max_deg is not None:
+        knobs["fin"] = {"fin": math.radians(limits.fin_max_deg)}
+    if fin_state:
+        knobs["fin_rate"] = {"fin_rate": math.radians(limits.fin_rate_deg_s)}
+    if 1 in cols:
+        knobs["force"] = {}
+        if limits.force_max is not None:
+            knobs["force"]["force"] = float(limits.force_max)
+        if limits.rail_max is not None:
+            knobs["force"]["rail"] = float(limits.rail_max)
+    scale = dict.fromkeys(knobs, 1.0)
 
-    def violations(s: np.ndarray) -> dict[int, bool]:
-        peaks, r1_peak = linear_peaks(params, lqr_design(params, speed, actuators, q, base * s, dt), x0)
-        out = {}
-        for j, i in enumerate(cols):
-            out[i] = bool(bounds[i] is not None and peaks[j] > bounds[i])
-            if i == 1 and rail is not None and r1_peak > rail:
-                out[i] = True
-        return out
+    def weights(s: dict[str, float]) -> tuple[np.ndarray, float | None]:
+        rr = base_r * np.array([s.get("fin", 1.0), s.get("force", 1.0)])
+        return rr, (BASE_FIN_RATE_WEIGHT * s["fin_rate"] if fin_state else None)
 
-    for _sweep in range(20):
-        bad = violations(scale)
-        if not any(bad.values()):
-            return base * scale
-        for i in cols:
-            if not violations(scale)[i]:
+    memo: dict[tuple, dict[str, float]] = {}
+
+    def violated(s: dict[str, float], knob: str) -> bool:
+        key = tuple(sorted(s.items()))
+        if key not in memo:  # one design per trial, whichever constraint is asked about
+            rr, rate_w = weights(s)
+            memo[key] = linear_peaks(params, lqr_design(params, speed, actuators, q, rr, dt, rate_w), x0)
+        return any(memo[key][c] > bound for c, bound in knobs[knob].items())
+
+    for _sweep in range(30):
+        if not any(violated(scale, k) for k in knobs):
+            return weights(scale)
+        for knob in knobs:
+            if not violated(scale, knob):
                 continue
-            lo, hi = scale[i], scale[i] * 4.0
-            trial = scale.copy()
-            while True:  # bracket: grow the penalty until input i fits
-                trial[i] = hi
-                if not violations(trial)[i]:
+            lo, hi = scale[knob], scale[knob] * 4.0
+            trial = dict(scale)
+            while True:  # bracket: grow the penalty until its constraint holds
+                trial[knob] = hi
+                if not violated(trial, knob):
                     break
                 lo, hi = hi, hi * 4.0
                 if hi > 1e12:
                     raise RiccatiError(
-                        f"lowgain LQR (speed={speed} m/s, actuators={actuators!r}): input {i} cannot be kept "
-                        f"inside its limit for a {pitch_deg}° initial pitch by any input penalty"
+                        f"lowgain LQR (speed={speed} m/s, actuators={actuators!r}): no input penalty keeps "
+                        f"{sorted(knobs[knob])} inside the limits for a {pitch_deg}° initial pitch"
                     )
             while hi / lo > 1.0 + tolerance:
                 mid = math.sqrt(lo * hi)
-                trial[i] = mid
-                if violations(trial)[i]:
+                trial[knob] = mid
+                if violated(trial, knob):
                     lo = mid
                 else:
                     hi = mid
-            scale[i] = hi
-    raise RiccatiError(f"lowgain LQR (speed={speed} m/s, actuators={actuators!r}): penalty sweep did not converge")
+            scale[knob] = hi
+    raise RiccatiError(f"lowgain LQR (speed={speed} m/s, actuators={actuators!r}): penalty search did not converge")
 
 
 # ----------------------------------------------------------------------------------------------
@@ -351,21 +447,32 @@ def _schedule_table(
     limits: ActuatorLimits | None,
     pitch_deg: float,
     dt: float | None,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Nondimensional gains K̃(V̄) on the grid (cached: frozen dataclasses are hashable)."""
+) -> tuple[np.ndarray, np.ndarray, bool]:
+    """Nondimensional gains K̃(V̄) on the grid, the weights used (R_δS, R_u, fin-rate weight or
+    nan) and whether the fin angle is a state (cached: frozen dataclasses are hashable)."""
     q_arr = np.asarray(q) if q else None
     r_arr = np.asarray(r) if r else None
-    gains, r_used = [], []
-    for v in speeds:
-        if limits is None:
-            r_v = r_arr
-        else:
-            r_v = saturation_aware_r(params, v, actuators, limits, q_arr, r_arr, pitch_deg, dt)
-        gains.append(lqr_design(params, v, actuators, q_arr, r_v, dt).gain_nd)
-        r_used.append(np.asarray(PAPER_R if r_v is None else r_v, dtype=float).reshape(-1)[:2])
-    table = np.array(gains)
+    gains, weights = [], []
+    rate_w = None
+    with _single_thread_blas():
+        for v in speeds:
+            if limits is None:
+                r_v = r_arr
+            else:
+                r_v, rate_w = saturation_aware_weights(params, v, actuators, limits, q_arr, r_arr, pitch_deg, dt)
+            gains.append(lqr_design(params, v, actuators, q_arr, r_v, dt, rate_w).gain_nd)
+            r_full = np.asarray(PAPER_R if r_v is None else r_v, dtype=float).reshape(-1)[:2]
+            weights.append([*r_full, np.nan if rate_w is None else rate_w])
+    table, weights = np.array(gains), np.array(weights)
     table.setflags(write=False)
-    return table, np.array(r_used)
+    weights.setflags(write=False)
+    return table, weights, rate_w is not None
+
+
+def _single_thread_blas() -> contextlib.AbstractContextManager:
+    """Thousands of 8×8 … 18×18 solves: a multi-threaded BLAS only adds contention (measured 7×
+    slower on 2 busy cores), so the grid is designed with one BLAS thread."""
+    return contextlib.nullcontext() if threadpool_limits is None else threadpool_limits(1, user_api="blas")
 
 
 def _as_key(value) -> tuple:
@@ -393,6 +500,7 @@ class GainSchedule:
     The *nondimensional* gain K̃(V̄) is interpolated (piecewise-cubic, shape-preserving PCHIP):
     it varies smoothly and slowly with speed, while the physical gains scale like V̄² on the force
     channel. ``schedule(speed)`` returns the physical K at any speed in the grid's range.
+    ``weights`` holds, per grid speed, (R_δS, R_u, fin-rate weight or nan) as designed.
     With ``limits`` the grid holds the saturation-aware ("lowgain") design for those limits; with
     ``dt`` the sampled-data design for that control period (see :func:`lqr_design`).
     """
@@ -421,7 +529,7 @@ class GainSchedule:
         self.speeds = grid
         self.limits = limits
         self.dt = None if dt is None else float(dt)
-        self.gains_nd, self.r_used = _schedule_table(
+        self.gains_nd, self.weights, self.fin_state = _schedule_table(
             self.params, actuators, _as_key(q), _as_key(r), tuple(grid.tolist()), limits, float(pitch_deg), self.dt
         )
         self._interp = scipy.interpolate.PchipInterpolator(grid, self.gains_nd, axis=0, extrapolate=False)
@@ -438,7 +546,12 @@ class GainSchedule:
         """Physical K at ``speed`` (scalar → (n_act, 7); array (n,) → (n, n_act, 7)), u = −K x."""
         v = np.asarray(speed, dtype=float)
         tx, tu = _scales(self.params, v)
-        return self.gain_nd(v) * tx[..., None, :] / tu[..., list(self.cols), None]
+        tv = tu[..., list(self.cols)]
+        if self.fin_state:  # z = [x, δS], first input the fin rate (see lqr_design)
+            tx = np.concatenate([tx, np.ones((*v.shape, 1))], axis=-1)
+            tv = tv.copy()
+            tv[..., 0] = self.params.length / v
+        return self.gain_nd(v) * tx[..., None, :] / tv[..., :, None]
 
 
 # ----------------------------------------------------------------------------------------------
@@ -451,8 +564,12 @@ class LQRPolicy:
 
     ``predict(obs)`` recovers V̄ = 1.75 + 1.25·obs[8] and the physical state x = obs[:7] / T_x(V̄),
     applies u = −K(V̄) x and returns the env action u / (fin_max, force_max) clipped to [−1, 1]
-    (float32, shape (n_act,) or (n, n_act)). The applied fin angle obs[7] is not fed back: the
-    paper's design is a 7-state feedback.
+    (float32, shape (n_act,) or (n, n_act)). ``"clipped"`` does not feed back the applied fin
+    angle obs[7]: the paper's design is a 7-state feedback.
+
+    With ``variant="lowgain"`` and a finite fin rate limit the applied fin angle obs[7] *is* fed
+    back: the design commands a fin rate (see :func:`saturation_aware_weights`), sent to the env
+    as the command δS + δ̇S·dt.
 
     ``dt`` is the control period the gains are designed for: the env's 0.1 s by default (the
     sampled-data LQR of the same cost (3)); ``None`` gives the paper's continuous-time gains,
@@ -470,7 +587,7 @@ class LQRPolicy:
         limits: ActuatorLimits | None = None,
         q: np.ndarray | tuple | None = None,
         r: np.ndarray | tuple | None = None,
-        speeds: tuple[float, ...] | np.ndarray = DEFAULT_SPEED_GRID,
+        speeds: tuple[float, ...] | np.ndarray | None = None,
         pitch_deg: float = 15.0,
         dt: float | None = DEFAULT_DT,
     ) -> None:
@@ -487,6 +604,12 @@ class LQRPolicy:
         self.name = f"lqr:{actuators}:{variant}"
         self.dt = dt
         lowgain_limits = self.limits if variant == "lowgain" else None
+        if lowgain_limits is not None and dt is None and self.limits.fin_rate_deg_s is not None and actuators != "mass":
+            raise ValueError(
+                "variant='lowgain' commands a fin rate over a control period: dt must be given (env: 0.1 s)"
+            )
+        if speeds is None:
+            speeds = DEFAULT_SPEED_GRID if lowgain_limits is None else LOWGAIN_SPEED_GRID
         self.schedule = GainSchedule(self.params, actuators, q, r, speeds, lowgain_limits, pitch_deg, dt)
         full = np.array([math.radians(self.limits.fin_max_deg), float(self.limits.force_max)])
         self._action_scale = full[list(ACTUATOR_INPUTS[actuators])]
@@ -509,8 +632,13 @@ class LQRPolicy:
         speed = SPEED_MID + SPEED_HALF * obs[:, 8]
         speed = np.clip(speed, SPEED_RANGE[0], SPEED_RANGE[1])  # float32 round-off at the ends
         x = obs[:, :7] / _scales(self.params, speed)[0]
-        gains = self.schedule(speed)  # (n, n_act, 7)
-        return -np.einsum("nij,nj->ni", gains, x)
+        gains = self.schedule(speed)  # (n, n_act, 7) or (n, n_act, 8) with the fin state
+        if not self.schedule.fin_state:
+            return -np.einsum("nij,nj->ni", gains, x)
+        delta = obs[:, 7] * self._action_scale[0]  # applied fin angle (rad)
+        v = -np.einsum("nij,nj->ni", gains, np.concatenate([x, delta[:, None]], axis=1))
+        v[:, 0] = delta + v[:, 0] * self.dt  # command where the commanded rate takes the fin in one period
+        return v
 
     def predict(
         self,
