@@ -10,7 +10,7 @@ Layers, bottom up (no gymnasium, no SB3 here: controllers sit above the physics)
 
 * :func:`solve_lqr` — ``control.lqr`` with a clear :class:`RiccatiError` on failure.
 * :func:`lqr_design` / :func:`lqr_gain` — the paper's design at one speed for one actuator set.
-* :func:`saturation_aware_r` — the "lowgain" variant: the input penalty R raised per input until
+* :func:`saturation_aware_weights` — the "lowgain" variant: penalties raised per input until
   the *linear* closed-loop response to the design disturbance stays inside the actuator limits.
 * :class:`GainSchedule` — gains precomputed on a speed grid (0.5 … 3 m/s) and interpolated.
 * :class:`LQRPolicy` — the SB3-shaped ``predict(obs, state, episode_start, deterministic)`` on
@@ -18,13 +18,16 @@ Layers, bottom up (no gymnasium, no SB3 here: controllers sit above the physics)
 
 Variants (``LQRPolicy.variants``):
 
-* ``"clipped"`` (default): the paper's unconstrained LQR, its command clipped to the limits. A
+* ``"clipped"``: the paper's unconstrained LQR, its command clipped to the limits. A
   static state feedback has no integrator, so there is nothing to wind up; saturation only costs
   performance, and the fin rate limit and rail stops act inside the plant.
-* ``"lowgain"``: LQR with the input penalty tuned to the limits (see :func:`saturation_aware_r`),
-  then clipped as a safety net. It never asks for more than the actuators can give on the design
-  disturbance, at the price of a slower response. Which one is better under the real limits is
-  measured, not assumed: see README, section "LQR reference controller".
+* ``"lowgain"`` (default): LQR with the penalties tuned to the limits (see
+  :func:`saturation_aware_weights`): the applied fin angle becomes a state and its rate the input,
+  and each penalty is raised until the linear response to the design disturbance (15° pitch)
+  stays inside |δS| ≤ 25°, |δ̇S| ≤ 60°/s, |u_m̄| ≤ 200 N and the rail stops; the command is still
+  clipped as a safety net. Under the env's limits it is the only variant that regulates at 3 m/s
+  (the clipped LQR falls into a fin rate-limit oscillation there); at 0.5 m/s it costs a few
+  percent more than "clipped". Measured, not assumed: README, "LQR reference controller".
 """
 
 from __future__ import annotations
@@ -53,7 +56,7 @@ PAPER_R = (100.0, 1.0)
 ACTUATOR_INPUTS = {"fins": (0,), "mass": (1,), "both": (0, 1)}
 """Columns of u = [δS, u_m̄] each actuator set uses."""
 VARIANTS = ("clipped", "lowgain")
-DEFAULT_VARIANT = "clipped"
+DEFAULT_VARIANT = "lowgain"
 DEFAULT_DT = 0.1
 """Control period (s) of TowFish-v0 the policy's gains are designed for (sampled-data LQR)."""
 DEFAULT_SPEED_GRID = tuple(float(v) for v in np.round(np.linspace(SPEED_RANGE[0], SPEED_RANGE[1], 26), 10))

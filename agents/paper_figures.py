@@ -1,0 +1,308 @@
+"""``towfish paper-figures``: the seed paper's Figs 4–7 with the LQR, then the same LQRs under real limits.
+
+Part 1 (the paper's Section 3): a 15° initial pitch at 3 m/s and 0.5 m/s, the LQR solved
+separately for fins only, mass only and both, on the *nonlinear* model without limits
+(:func:`towfish_env.simulate.simulate`, continuous-time gains held for 0.01 s). Writes four PNGs in
+the paper's layout and prints a Markdown table per case.
+
+Part 2 (the bar for learned agents): the same scenarios in ``TowFish-v0`` with its default limits
+(fin ±25°, 60°/s, rail stops, 200 N) and random pitch-rate kicks, for each LQR variant and the
+passive fish: recovery, saturation fractions and the raw cost J.
+
+    towfish paper-figures                 # figures + tables into docs/figures/
+    python -m agents.paper_figures --as-printed --no-limits
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from towfish_env import lqr
+from towfish_env.parameters import ActuatorLimits, Disturbances, TowFishParams
+from towfish_env.simulate import Trajectory, linear_state_feedback, simulate
+
+ACTUATOR_SETS = ("fins", "mass", "both")
+PAPER_SPEEDS = (3.0, 0.5)
+LINE_STYLES = {"fins": "-.", "mass": "--", "both": "-"}
+"""The paper's: dash-dot u_m̄ = 0 (fins only), dashed δS = 0 (mass only), solid both."""
+LABELS = {"fins": "stern planes only (u_m̄ = 0)", "mass": "moving mass only (δS = 0)", "both": "both"}
+DURATION = 60.0
+"""Simulated time (s) for J: the env's episode length; every paper case has settled by then."""
+PLOT_WINDOW = {3.0: 8.0, 0.5: 40.0}
+SETTLING_BAND = 0.02
+
+
+# ----------------------------------------------------------------------------------------------
+# Part 1: the paper's cases on the nonlinear model, no limits
+# ----------------------------------------------------------------------------------------------
+
+
+def paper_case(params: TowFishParams, speed: float, actuators: str, pitch_deg: float = 15.0) -> Trajectory:
+    """The paper's LQR for ``actuators`` from a ``pitch_deg`` initial pitch, nonlinear model, no limits."""
+    design = lqr.lqr_design(params, speed, actuators)
+    controller = linear_state_feedback(design.gain, lqr.ACTUATOR_INPUTS[actuators])
+    return simulate(params, speed, controller, lqr.design_state(params, pitch_deg), DURATION, dt=0.01)
+
+
+def settling_time(t: np.ndarray, y: np.ndarray, band: float) -> float:
+    """First time after which |y| stays within ``band``; inf if it never settles in the run."""
+    outside = np.nonzero(np.abs(y) > band)[0]
+    if outside.size == 0:
+        return 0.0
+    last = outside[-1]
+    return float(t[last + 1]) if last + 1 < t.size else math.inf
+
+
+def case_metrics(traj: Trajectory, pitch_deg: float = 15.0) -> dict[str, float]:
+    """The table's columns for one run (angles in degrees)."""
+    theta = np.degrees(traj.x[:, 1])
+    crossing = np.nonzero(np.sign(theta[1:]) != np.sign(theta[0]))[0]
+    overshoot = float(np.max(np.abs(theta[crossing[0] + 1 :]))) if crossing.size else 0.0
+    return {
+        "peak |θ| (deg)": float(np.max(np.abs(theta[1:]))),
+        "overshoot (deg)": overshoot,
+        "θ settling 2 % (s)": settling_time(traj.t, theta, SETTLING_BAND * pitch_deg),
+        "peak |b3| (m)": float(np.max(np.abs(traj.x[:, 0]))),
+        "peak |δS| (deg)": float(np.degrees(np.max(np.abs(traj.u[:, 0])))),
+        "peak |u_m̄| (N)": float(np.max(np.abs(traj.u[:, 1]))),
+        "peak |r1| (m)": float(np.max(np.abs(traj.x[:, 5]))),
+        "J": traj.total_cost,
+    }
+
+
+def paper_results(params: TowFishParams, speeds=PAPER_SPEEDS) -> dict[tuple[float, str], tuple[Trajectory, dict]]:
+    """Every (speed, actuator set) of the paper: trajectory and metrics."""
+    out = {}
+    for speed in speeds:
+        for act in ACTUATOR_SETS:
+            traj = paper_case(params, speed, act)
+            out[(speed, act)] = (traj, case_metrics(traj))
+    return out
+
+
+def _fmt(value: float) -> str:
+    if isinstance(value, str):
+        return value
+    if math.isinf(value):
+        return "never"
+    if value == 0:
+        return "0"
+    if abs(value) >= 100:
+        return f"{value:.0f}"
+    if abs(value) >= 1:
+        return f"{value:.2f}"
+    return f"{value:.3f}"
+
+
+def markdown_table(rows: list[dict], first: str) -> str:
+    """Rows of dicts (same keys) as a Markdown table, ``first`` the label column."""
+    keys = [first] + [k for k in rows[0] if k != first]
+
+    def cell(text: str) -> str:
+        return text.replace("|", "\\|")  # |θ| inside a Markdown table cell
+
+    lines = ["| " + " | ".join(cell(k) for k in keys) + " |", "|" + "|".join("---" for _ in keys) + "|"]
+    for row in rows:
+        lines.append("| " + " | ".join(cell(_fmt(row[k])) for k in keys) + " |")
+    return "\n".join(lines)
+
+
+def paper_tables(results: dict, speeds=PAPER_SPEEDS) -> str:
+    parts = []
+    for speed in speeds:
+        rows = [{"actuators": act, **results[(speed, act)][1]} for act in ACTUATOR_SETS]
+        parts.append(
+            f"**V̄ = {speed} m/s, 15° initial pitch, nonlinear model, no limits**\n\n"
+            + markdown_table(rows, "actuators")
+        )
+    return "\n\n".join(parts)
+
+
+def plot_case(results: dict, speed: float, kind: str, path: Path, title_suffix: str = "") -> None:
+    """Fig 4/6 (``kind="attitude"``: θ, b3) or Fig 5/7 (``kind="inputs"``: δS, u_m̄) at one speed."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 1, figsize=(6.4, 5.0), sharex=True)
+    window = PLOT_WINDOW.get(speed, DURATION)
+    for act in ACTUATOR_SETS:
+        traj = results[(speed, act)][0]
+        keep = traj.t <= window
+        t = traj.t[keep]
+        if kind == "attitude":
+            series = (np.degrees(traj.x[keep, 1]), traj.x[keep, 0])
+        else:
+            series = (np.degrees(traj.u[keep, 0]), traj.u[keep, 1])
+        for ax, y in zip(axes, series, strict=True):
+            ax.plot(t, y, LINE_STYLES[act], color="k", lw=1.3, label=LABELS[act])
+    names = ("θ (deg)", "b3, depth (m)") if kind == "attitude" else ("δS (deg)", "u_m̄ (N)")
+    for ax, name in zip(axes, names, strict=True):
+        ax.set_ylabel(name)
+        ax.grid(alpha=0.3)
+        ax.axhline(0.0, color="0.6", lw=0.6)
+    axes[-1].set_xlabel("t (s)")
+    axes[0].legend(fontsize=8, loc="best")
+    what = "Attitude" if kind == "attitude" else "Input"
+    axes[0].set_title(f"{what} response to a 15° pitch disturbance (V̄ = {speed} m/s){title_suffix}", fontsize=10)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+
+
+def figure_paths(outdir: Path, suffix: str = "") -> dict[tuple[float, str], Path]:
+    """The paper's numbering: Fig 4/5 at 3 m/s, Fig 6/7 at 0.5 m/s."""
+    return {
+        (3.0, "attitude"): outdir / f"fig4_attitude_3ms{suffix}.png",
+        (3.0, "inputs"): outdir / f"fig5_inputs_3ms{suffix}.png",
+        (0.5, "attitude"): outdir / f"fig6_attitude_0p5ms{suffix}.png",
+        (0.5, "inputs"): outdir / f"fig7_inputs_0p5ms{suffix}.png",
+    }
+
+
+# ----------------------------------------------------------------------------------------------
+# Part 2: the same scenarios in the env with its real limits and random kicks
+# ----------------------------------------------------------------------------------------------
+
+
+def limited_rollouts(
+    policy,
+    speed: float,
+    actuators: str,
+    n_episodes: int,
+    seed: int,
+    params: TowFishParams,
+    limits: ActuatorLimits,
+    disturbances: Disturbances,
+    recover_deg: float = 5.0,
+) -> dict[str, float]:
+    """Run ``n_episodes`` of TowFish-v0 from the paper's 15° pitch with kicks; aggregate the table row.
+
+    ``policy``: an object with SB3's ``predict`` or None for the passive fish. "Recovered": the
+    episode did not fail and the RMS pitch over its second half (30–60 s, kicks still on) is
+    below ``recover_deg``: a limit cycle or a slow drift does not count.
+    """
+    import gymnasium as gym
+
+    import towfish_env  # noqa: F401  (registers TowFish-v0)
+
+    env = gym.make(
+        "TowFish-v0", speed=speed, actuators=actuators, params=params, limits=limits, disturbances=disturbances
+    )
+    n_act = env.action_space.shape[0]
+    costs, late_rms, recovered, failed = [], [], 0, 0
+    counts = {"fin_saturated": 0, "fin_rate_limited": 0, "force_saturated": 0, "rail_stop": 0}
+    steps = 0
+    half = round(30.0 / env.unwrapped.dt)
+    for episode in range(n_episodes):
+        obs, _ = env.reset(seed=seed + episode, options={"initial_pitch_deg": 15.0})
+        cost, k, late_sq, late_n = 0.0, 0, 0.0, 0
+        while True:
+            action = np.zeros(n_act, dtype=np.float32) if policy is None else policy.predict(obs, deterministic=True)[0]
+            obs, _, terminated, truncated, info = env.step(action)
+            k += 1
+            steps += 1
+            cost += info["cost"]
+            for key in counts:
+                counts[key] += bool(info[key])
+            if k > half:
+                late_sq += info["theta_deg"] ** 2
+                late_n += 1
+            if terminated or truncated:
+                break
+        costs.append(cost)
+        failed += bool(terminated)
+        rms = math.sqrt(late_sq / late_n) if late_n else math.inf
+        if late_n:  # failed before 30 s: no late window
+            late_rms.append(rms)
+        recovered += bool(not terminated and rms < recover_deg)
+    env.close()
+    row = {
+        "recovered": f"{recovered}/{n_episodes}",
+        "failed": f"{failed}/{n_episodes}",
+        "J mean": float(np.mean(costs)),
+        "J max": float(np.max(costs)),
+        "RMS θ 30–60 s (deg)": float(np.mean(late_rms)) if late_rms else "–",
+    }
+    uses_fins, uses_mass = actuators in ("fins", "both"), actuators in ("mass", "both")
+    row["fin sat %"] = 100 * counts["fin_saturated"] / steps if uses_fins else "–"
+    row["fin rate-lim %"] = 100 * counts["fin_rate_limited"] / steps if uses_fins else "–"
+    row["force sat %"] = 100 * counts["force_saturated"] / steps if uses_mass else "–"
+    row["rail stop %"] = 100 * counts["rail_stop"] / steps
+    return row
+
+
+def limits_table(params: TowFishParams, n_episodes: int = 10, seed: int = 0, speeds=PAPER_SPEEDS) -> list[dict]:
+    """Every LQR variant and actuator set (and the passive fish) in the env with its default limits."""
+    limits, disturbances = ActuatorLimits(), Disturbances()
+    rows = []
+    for speed in speeds:
+        row = limited_rollouts(None, speed, "both", n_episodes, seed, params, limits, disturbances)
+        rows.append({"controller": "passive (no control)", "V̄ (m/s)": speed, **row})
+        for act in ACTUATOR_SETS:
+            for variant in lqr.VARIANTS:
+                policy = lqr.LQRPolicy(actuators=act, variant=variant, params=params, limits=limits)
+                row = limited_rollouts(policy, speed, act, n_episodes, seed, params, limits, disturbances)
+                label = policy.name + (" (default)" if variant == lqr.DEFAULT_VARIANT else "")
+                rows.append({"controller": label, "V̄ (m/s)": speed, **row})
+    return rows
+
+
+# ----------------------------------------------------------------------------------------------
+# CLI
+# ----------------------------------------------------------------------------------------------
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--outdir", type=Path, default=Path("docs/figures"), help="where PNGs and tables go")
+    parser.add_argument("--as-printed", action="store_true", help="the paper's printed equations (slips included)")
+    parser.add_argument("--no-limits", action="store_true", help="skip part 2 (env with real limits)")
+    parser.add_argument("--episodes", type=int, default=10, help="episodes per row of the limits table")
+    parser.add_argument("--seed", type=int, default=0, help="first episode seed of the limits table")
+
+
+def run(args: argparse.Namespace) -> int:
+    params = TowFishParams(as_printed=args.as_printed)
+    suffix = "_as_printed" if args.as_printed else ""
+    title = " — as printed" if args.as_printed else ""
+    results = paper_results(params)
+    for (speed, kind), path in figure_paths(args.outdir, suffix).items():
+        plot_case(results, speed, kind, path, title)
+        print(f"wrote {path}")
+    model = "as printed (TowFishParams(as_printed=True))" if args.as_printed else "consistent (TowFishParams())"
+    text = f"## The paper's cases, {model}\n\n{paper_tables(results)}\n"
+    print(text)
+    if not args.no_limits:
+        rows = limits_table(params, args.episodes, args.seed)
+        limited = markdown_table(rows, "controller")
+        header = (
+            f"## Under the env's default limits ({model})\n\n"
+            f"TowFish-v0, {dataclasses.asdict(ActuatorLimits())}, kicks {dataclasses.asdict(Disturbances())}, "
+            f"15° initial pitch, {args.episodes} episodes of 60 s (seeds {args.seed}…{args.seed + args.episodes - 1}); "
+            "J = raw cost (3) without the failure penalty; recovered = no failure and RMS θ < 5° over 30–60 s "
+            "(a third of the initial pitch; kicks continue).\n\n"
+        )
+        print(header + limited)
+        text += "\n" + header + limited + "\n"
+    table_path = args.outdir / f"paper_tables{suffix}.md"
+    table_path.write_text(text)
+    print(f"wrote {table_path}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m agents.paper_figures", description=__doc__.splitlines()[0])
+    add_arguments(parser)
+    return run(parser.parse_args(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

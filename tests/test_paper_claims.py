@@ -1,0 +1,95 @@
+"""The seed paper's Section 3 claims, as tests on the nonlinear model (no limits, 15° initial pitch).
+
+Each claim either holds in our consistent model (asserted) or does not (the finding is asserted,
+and the "as printed" variant, ``TowFishParams(as_printed=True)``, is checked too); README,
+"LQR reference controller", explains why.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from agents.paper_figures import paper_results
+from towfish_env import lqr
+from towfish_env.parameters import ActuatorLimits, TowFishParams
+
+FORCE_LIMIT = ActuatorLimits().force_max  # the env's default moving-mass force limit (N)
+
+
+@pytest.fixture(scope="module")
+def consistent():
+    return {key: metrics for key, (_, metrics) in paper_results(TowFishParams()).items()}
+
+
+@pytest.fixture(scope="module")
+def as_printed():
+    return {key: metrics for key, (_, metrics) in paper_results(TowFishParams(as_printed=True)).items()}
+
+
+def _j(results, speed, act):
+    return results[(speed, act)]["J"]
+
+
+def test_c1_combined_actuation_has_the_lowest_cost_at_3ms(consistent):
+    j = {act: _j(consistent, 3.0, act) for act in ("fins", "mass", "both")}
+    assert j["both"] < j["fins"] < j["mass"]  # 12.0 < 15.3 < 33.8
+
+
+def test_c2_mass_only_force_at_3ms_is_far_beyond_a_reasonable_actuator(consistent):
+    force = consistent[(3.0, "mass")]["peak |u_m̄| (N)"]
+    assert force > 50 * FORCE_LIMIT  # ≈ 15 kN against the env's 200 N
+    assert consistent[(3.0, "mass")]["peak |r1| (m)"] > 1.0  # and > 1 m of travel in a 2 m body
+
+
+def test_c3_fins_alone_regulate_pitch_well_at_3ms(consistent):
+    """Criterion: θ within 2 % of 15° in under 5 s (7.5 time units l/V̄), J within 30 % of both."""
+    fins = consistent[(3.0, "fins")]
+    assert fins["θ settling 2 % (s)"] < 5.0  # 3.0 s
+    assert fins["J"] < 1.3 * _j(consistent, 3.0, "both")
+
+
+def test_c4_fins_alone_at_half_a_metre_per_second(consistent, as_printed):
+    """Holds against 'both' and in settling time; NOT against 'mass' in J (a finding)."""
+    fins, mass, both = (consistent[(0.5, a)] for a in ("fins", "mass", "both"))
+    assert fins["θ settling 2 % (s)"] > max(mass["θ settling 2 % (s)"], both["θ settling 2 % (s)"])  # 20 s
+    assert fins["J"] > 1.4 * both["J"]
+    # Finding: in the consistent model the fins-only LQR costs *less* than mass-only (15.5 vs 17.3)
+    # and its peak depth is smaller: the paper's "fins do poorly compared with the other two" fails.
+    assert fins["J"] < mass["J"]
+    assert fins["peak |b3| (m)"] < mass["peak |b3| (m)"]
+    # As printed (no gravity along the rail) the claim holds outright: fins-only J ≈ 4 × mass-only.
+    p_fins, p_mass, p_both = (as_printed[(0.5, a)] for a in ("fins", "mass", "both"))
+    assert p_fins["J"] > 2.0 * p_mass["J"] and p_fins["J"] > 2.0 * p_both["J"]
+    assert p_fins["θ settling 2 % (s)"] > 3.0 * p_mass["θ settling 2 % (s)"]
+
+
+def test_c4_explanation_the_sprung_mass_cancels_most_of_the_pendulum_stiffness():
+    """With gravity along the rail, pitching slides m̄ aft against the spring by m̄g sinθ / k: the
+    effective pendulum arm is γ − m̄g/k (0.020 m of 0.125 m), so gravity barely resists the fins
+    at 0.5 m/s and the fin problem stays nearly speed-invariant. The print drops that term."""
+    p = TowFishParams()
+    arm = p.gamma - p.moving_mass * p.gravity / p.spring_stiffness
+    assert 0.0 < arm < 0.2 * p.gamma
+
+
+def test_c5_moving_mass_is_much_more_effective_at_low_speed_with_a_small_force(consistent):
+    mass_lo, mass_hi = consistent[(0.5, "mass")], consistent[(3.0, "mass")]
+    assert mass_lo["peak |u_m̄| (N)"] < mass_hi["peak |u_m̄| (N)"] / 20  # 333 N vs 15 kN
+    assert mass_lo["θ settling 2 % (s)"] < consistent[(0.5, "fins")]["θ settling 2 % (s)"]  # 14.5 vs 20.4 s
+    # Mass-only vs fins-only cost ratio falls from 2.2 at 3 m/s to 1.1 at 0.5 m/s.
+    assert mass_lo["J"] / _j(consistent, 0.5, "fins") < 0.6 * mass_hi["J"] / _j(consistent, 3.0, "fins")
+    # Added to the fins, the mass cuts J by more than 30 % with a force inside the env's limit.
+    both_lo = consistent[(0.5, "both")]
+    assert both_lo["J"] < 0.7 * _j(consistent, 0.5, "fins")
+    assert both_lo["peak |u_m̄| (N)"] < FORCE_LIMIT  # 122 N
+
+
+def test_c6_fin_deflections_are_not_much_larger_at_low_speed(consistent, as_printed):
+    """Finding: the claim fails in both models. The peak is K̃_θ·15° at release, and the fin's
+    nondimensional authority (lift ∝ V̄², like the inertial moments) makes K̃_θ nearly speed-invariant."""
+    for results in (consistent, as_printed):
+        ratio = results[(0.5, "fins")]["peak |δS| (deg)"] / results[(3.0, "fins")]["peak |δS| (deg)"]
+        assert 0.8 < ratio < 1.1  # 64.7° vs 68.0° (as printed: 60.9° vs 68.4°)
+    k_lo = lqr.lqr_design(TowFishParams(), 0.5, "fins").gain_nd[0, 1]
+    k_hi = lqr.lqr_design(TowFishParams(), 3.0, "fins").gain_nd[0, 1]
+    assert k_lo == pytest.approx(k_hi, rel=0.1)
