@@ -9,6 +9,7 @@ import numpy as np
 
 import towfish_env  # noqa: F401  (registers TowFish-v0)
 from towfish_env import dynamics
+from towfish_env.lqr import LQRPolicy
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -28,11 +29,14 @@ def episode_cost(env: gym.Env, policy, pitch_deg: float = 15.0, seed: int = 0) -
 
 def run(args: argparse.Namespace) -> int:
     speeds = args.speed or [0.5, 3.0]
+    lqr = LQRPolicy(actuators="both")  # default (saturation-aware) variant, env's default limits
     for speed in speeds:
         env = gym.make("TowFish-v0", speed=speed, actuators="both", kick_rate=0.0)
         eig = np.linalg.eigvals(dynamics.linearize(env.unwrapped.params, speed)[0])
         print(f"V̄ = {speed} m/s: open-loop eigenvalues {np.array2string(np.sort_complex(eig), precision=3)}")
         passive = episode_cost(env, lambda obs: np.zeros(2, dtype=np.float32))
         print(f"  passive (no control): J = {passive[0]:9.2f}, |θ| after 60 s = {passive[1]:.3f}°")
+        controlled = episode_cost(env, lambda obs: lqr.predict(obs, deterministic=True)[0])
+        print(f"  {lqr.name:20s}: J = {controlled[0]:9.2f}, |θ| after 60 s = {controlled[1]:.3f}°")
         env.close()
     return 0
