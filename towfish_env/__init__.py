@@ -18,5 +18,6 @@ if "TowFish-v0" not in registry:
     register(
         id="TowFish-v0",
         entry_point="towfish_env.towfish:TowFishEnv",
+        vector_entry_point="towfish_env.vector:TowFishVectorEnv",
         max_episode_steps=MAX_EPISODE_STEPS,
     )

@@ -10,7 +10,23 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from towfish_env import dynamics
+from towfish_env import dynamics, env_kernel
+from towfish_env.env_kernel import (
+    C_DELTA_CMD_DEG,
+    C_DELTA_DEG,
+    C_FIN_SAT,
+    C_FORCE_SAT,
+    C_HIT,
+    C_INFO_COST,
+    C_JUMP,
+    C_KICKS,
+    C_NONFINITE,
+    C_RATE_LIMITED,
+    C_REWARD,
+    C_TERMINATED,
+    C_THETA_DEG,
+    C_U_MBAR,
+)
 from towfish_env.parameters import SPEED_RANGE, ActuatorLimits, Disturbances, TowFishParams, _check_range
 
 ACTUATOR_SETS = ("fins", "mass", "both")
@@ -19,6 +35,11 @@ DEFAULT_R = (100.0, 1.0)
 SPEED_MID = 0.5 * (SPEED_RANGE[0] + SPEED_RANGE[1])
 SPEED_HALF = 0.5 * (SPEED_RANGE[1] - SPEED_RANGE[0])
 _VELOCITY_BOUND = 50.0  # nondimensional rates beyond this are a numerical blow-up, not a fish
+# Attributes the compiled step reads through TowFishEnv._cfg (re-packed when reassigned).
+_KERNEL_INPUTS = frozenset(
+    {"dt", "n_substeps", "q_diag", "r_diag", "fin_max", "force_max", "failure_penalty", "disturbances"}
+    | {"observation_space", "action_space", "_kernel_params", "_mass", "_uses_fins", "_uses_mass"}
+)
 
 
 def split_env_kwargs(
@@ -219,26 +240,67 @@ class TowFishEnv(gym.Env):
         self.observation_space = spaces.Box(-high, high, dtype=np.float32)
         self._obs_high = high.astype(float)
 
-        # One-element buffers for the compiled kernel: no per-step allocation.
-        self._state = np.zeros((1, 7))
-        self._delta = np.zeros(1)
-        self._vbar = np.zeros(1)
-        self._fbar = np.zeros(1)
-        self._delta_cmd = np.zeros(1)
-        self._u_mbar = np.zeros(1)
-        self._cost = np.zeros(1)
-        self._hits = np.zeros(1)
+        # One row of the env kernel's work array (see env_kernel): a step is one compiled call
+        # with four arguments; the named one-element buffers below are views into that row.
+        self._pack_config()
+        self._work = np.zeros((1, env_kernel.N_COLS))
+        self._row = self._work[0]
+        self._obs = np.zeros((1, env_kernel.N_OBS), dtype=np.float32)
+        self._obs_row = self._obs[0]
+        self._last_obs = self._obs_row
+        self._row_index = np.zeros(1, dtype=np.int64)
+        self._state = self._work[:, : dynamics.N_STATE]
+        self._delta = self._work[:, env_kernel.C_DELTA]
+        self._vbar = self._work[:, env_kernel.C_VBAR]
+        self._fbar = self._work[:, env_kernel.C_FBAR]
+        self._delta_cmd = self._work[:, env_kernel.C_DELTA_CMD]
+        self._u_mbar = self._work[:, env_kernel.C_U_MBAR]
+        self._cost = self._work[:, env_kernel.C_COST]
+        self._hits = self._work[:, env_kernel.C_HIT]
         self._obs_scale = np.ones(7)
         self.speed = self.speed_range[0]
         self._fig = None
 
     # ------------------------------------------------------------------------------------------
+    def __setattr__(self, name: str, value: Any) -> None:
+        if name in ("q_diag", "r_diag"):
+            value = np.array(value, dtype=float)  # our own copy: it is made read-only below
+        super().__setattr__(name, value)
+        # The compiled step reads constants from self._cfg: re-pack when one of them is reassigned.
+        if name in _KERNEL_INPUTS and "_cfg" in self.__dict__:
+            self._pack_config()
+
+    def _pack_config(self) -> None:
+        for name in ("q_diag", "r_diag"):  # packed into the kernel: in-place edits would be ignored
+            getattr(self, name).flags.writeable = False
+        self.__dict__["_cfg"] = env_kernel.pack_config(
+            self._kernel_params,
+            self._mass,
+            self.dt,
+            self.n_substeps,
+            self.q_diag,
+            self.r_diag,
+            self.fin_max,
+            self.force_max,
+            self._uses_fins,
+            self._uses_mass,
+            self.action_space.shape[0],
+            self.observation_space.high,
+            self.failure_penalty,
+            self.disturbances.kick_rate,
+            self.disturbances.kick_std_deg_s,
+        )
+        self.__dict__["_kicks_on"] = self.disturbances.kick_rate > 0.0
+        self.__dict__["_kick_lam"] = self.disturbances.kick_rate * self.dt
+        self.__dict__["_action_shape"] = self.action_space.shape
+
     def _set_speed(self, speed: float) -> None:
         self.speed = speed
         self._vbar[0] = speed
         self._fbar[0] = self.params.tow_force(speed)
         self._obs_scale = dynamics.state_scale(self.params, speed)
         self._speed_obs = (speed - SPEED_MID) / SPEED_HALF
+        self._work[0, env_kernel.C_SPEED_OBS] = self._speed_obs
 
     def _observation(self) -> np.ndarray:
         obs = np.empty(9, dtype=np.float32)
@@ -259,113 +321,86 @@ class TowFishEnv(gym.Env):
         else:
             lo, hi = self.speed_range
             v = lo if lo == hi else float(self.np_random.uniform(lo, hi))
-        self._set_speed(v)
-        self._state[:] = 0.0
+        x0 = np.zeros((1, dynamics.N_STATE))
         if "state" in options:
-            x0 = np.asarray(options["state"], dtype=float)
-            if x0.shape != (7,) or not np.all(np.isfinite(x0)):
-                raise ValueError(f"options['state'] must be 7 finite values {dynamics.STATE_NAMES}, got {x0!r}")
-            self._state[0] = x0
+            given = np.asarray(options["state"], dtype=float)
+            if given.shape != (7,) or not np.all(np.isfinite(given)):
+                raise ValueError(f"options['state'] must be 7 finite values {dynamics.STATE_NAMES}, got {given!r}")
+            x0[0] = given
         elif "initial_pitch_deg" in options:
             pitch = float(options["initial_pitch_deg"])
             bound = math.degrees(self.pitch_fail)
             _check_range("options['initial_pitch_deg']", pitch, -bound, bound)
-            self._state[0, 1] = math.radians(pitch)
+            x0[0, 1] = math.radians(pitch)
         else:
             bound = self.initial_pitch_deg
-            self._state[0, 1] = math.radians(self.np_random.uniform(-bound, bound))
+            x0[0, 1] = math.radians(self.np_random.uniform(-bound, bound))
         rail = self.limits.rail_max
-        if rail is not None and abs(self._state[0, 5]) > rail:
-            raise ValueError(f"options['state'][5] (r1={self._state[0, 5]}) is outside the rail stops ±{rail} m")
-        self._delta[0] = 0.0
-        self._last_obs = self._observation()
-        if not self.observation_space.contains(self._last_obs):
+        if rail is not None and abs(x0[0, 5]) > rail:
+            raise ValueError(f"options['state'][5] (r1={x0[0, 5]}) is outside the rail stops ±{rail} m")
+        # The kernel clears the whole row (fin at 0, no command, no force, no cost), then observes.
+        fbar = np.array([self.params.tow_force(v)])
+        env_kernel.reset_rows(self._work, self._obs, self._cfg, self._row_index, np.array([v]), fbar, x0)
+        self._set_speed(v)
+        if not self.observation_space.contains(self._obs_row):
             raise ValueError(
                 f"options['state'] {self._state[0].tolist()} is outside the safe envelope "
                 f"(nondimensional bounds ±{self.observation_space.high.tolist()})"
             )
         if self.render_mode == "rgb_array":
             self._close_figure()
-        return self._last_obs.copy(), self._info(np.zeros(2), 0.0, 0, False, False)
+        return self._obs_row.copy(), self._info()
 
-    def _info(self, action_cmd: np.ndarray, cost: float, kicks: int, rail_hit: bool, fin_rate_limited: bool) -> dict:
-        x = self._state[0]
+    def _info(self, w: list[float] | None = None) -> dict:
+        """Info of the last reset or step, from the kernel's work row (``w``: the row as a list)."""
+        if w is None:
+            w = self._row.tolist()
         return {
             "speed": self.speed,
-            "theta_deg": math.degrees(x[1]),
-            "depth_m": float(x[0]),
-            "r1_m": float(x[5]),
-            "delta_s_deg": math.degrees(self._delta[0]),
-            "delta_s_cmd_deg": math.degrees(action_cmd[0]),
-            "u_mbar_N": float(self._u_mbar[0]),
-            "fin_saturated": bool(abs(self._delta[0]) >= self.fin_max * (1.0 - 1e-9)),
-            "fin_rate_limited": fin_rate_limited,
-            "force_saturated": bool(abs(self._u_mbar[0]) >= self.force_max * (1.0 - 1e-9)),
-            "rail_stop": rail_hit,
-            "cost": cost,
-            "kicks": kicks,
+            "theta_deg": w[C_THETA_DEG],
+            "depth_m": w[0],
+            "r1_m": w[5],
+            "delta_s_deg": w[C_DELTA_DEG],
+            "delta_s_cmd_deg": w[C_DELTA_CMD_DEG],
+            "u_mbar_N": w[C_U_MBAR],
+            "fin_saturated": w[C_FIN_SAT] != 0.0,
+            "fin_rate_limited": w[C_RATE_LIMITED] != 0.0,
+            "force_saturated": w[C_FORCE_SAT] != 0.0,
+            "rail_stop": w[C_HIT] != 0.0,
+            "cost": w[C_INFO_COST],
+            "kicks": int(w[C_KICKS]),
         }
 
     def step(self, action: np.ndarray):
-        a = np.asarray(action, dtype=float).reshape(-1)
-        if a.shape != self.action_space.shape:
-            raise ValueError(
-                f"action must have shape {self.action_space.shape} for actuators={self.actuators!r}, "
-                f"got {np.shape(action)}"
-            )
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"action contains NaN or inf: {action!r}")
-        a = np.clip(a, -1.0, 1.0)
-        delta_cmd = a[0] * self.fin_max if self._uses_fins else 0.0
-        u_mbar = a[-1] * self.force_max if self._uses_mass else 0.0
-        self._delta_cmd[0] = delta_cmd
-        self._u_mbar[0] = u_mbar
-
-        kicks = 0
-        rate = self.disturbances.kick_rate
-        if rate > 0.0:
-            kicks = int(self.np_random.poisson(rate * self.dt))
+        # Hot path: a float32/float64 array of the right shape goes straight to the compiled
+        # step (env_kernel.step_single), which clips, scales, integrates, observes and checks.
+        a = action
+        if type(a) is not np.ndarray or a.dtype.char not in "fd":
+            a = np.asarray(action, dtype=float)
+        if a.shape != self._action_shape:
+            a = a.reshape(-1)
+            if a.shape != self._action_shape:
+                raise ValueError(
+                    f"action must have shape {self.action_space.shape} for actuators={self.actuators!r}, "
+                    f"got {np.shape(action)}"
+                )
+        if self._kicks_on:
+            # Checked before drawing, so a rejected action leaves the random stream untouched.
+            if not (math.isfinite(a[0]) and math.isfinite(a[-1])):
+                raise ValueError(f"action contains NaN or inf: {action!r}")
+            kicks = int(self.np_random.poisson(self._kick_lam))
+            self._row[C_KICKS] = kicks
             if kicks:
                 jumps = self.np_random.normal(0.0, self.disturbances.kick_std_deg_s, size=kicks)
-                self._state[0, 2] += math.radians(float(jumps.sum()))
-
-        previous = self._state.copy()
-        delta_before = self._delta[0]
-        dynamics.step_batch(
-            self._state,
-            self._delta,
-            self._vbar,
-            self._fbar,
-            self._delta_cmd,
-            self._u_mbar,
-            self._kernel_params,
-            self._mass,
-            self.dt,
-            self.n_substeps,
-            self.q_diag,
-            self.r_diag,
-            self._cost,
-            self._hits,
-        )
-        cost = float(self._cost[0])
-        rate_limited = bool(abs(self._delta[0] - delta_cmd) > 1e-12 and abs(delta_before - delta_cmd) > 1e-12)
-        obs = self._observation()
-        finite = bool(np.all(np.isfinite(obs))) and math.isfinite(cost)
-        terminated = not finite or bool(np.any(np.abs(obs) > self.observation_space.high))
-        if not finite:
-            self._state[:] = previous
-            obs = self._last_obs.copy()
-            cost = 0.0
+                self._row[C_JUMP] = math.radians(float(jumps.sum()))
+        if env_kernel.step_single(self._work, self._obs, a, self._cfg) >= 0:
+            raise ValueError(f"action contains NaN or inf: {action!r}")
+        w = self._row.tolist()
+        info = self._info(w)
+        terminated = w[C_TERMINATED] != 0.0
         if terminated:
-            obs = np.clip(obs, self.observation_space.low, self.observation_space.high)
-            reward = -cost - self.failure_penalty
-        else:
-            reward = -cost
-        self._last_obs = obs
-        info = self._info(np.array([delta_cmd, u_mbar]), cost, kicks, bool(self._hits[0]), rate_limited)
-        if terminated:
-            info["failure"] = "non-finite state" if not finite else "left the safe envelope"
-        return obs.copy(), reward, terminated, False, info
+            info["failure"] = "non-finite state" if w[C_NONFINITE] else "left the safe envelope"
+        return self._obs_row.copy(), w[C_REWARD], terminated, False, info
 
     # ------------------------------------------------------------------------------------------
     def render(self):
