@@ -16,6 +16,7 @@ from agents.scenarios import EVAL_SEED_MIN, load_suite
 from towfish_env.lqr import LQRPolicy
 
 REPO = Path(__file__).resolve().parents[1]
+DEFAULT_LQR = f"lqr:both:{LQRPolicy.default_variant}"
 
 
 # ---------------------------------------------------------------------------------------------
@@ -86,20 +87,20 @@ def _manual_cost(policy, scenario, seed: int) -> float:
 def test_lqr_evaluation_is_deterministic_and_matches_a_plain_loop(tmp_path):
     a = ev.evaluate(["lqr"], [0.5], episodes=2, scenarios=["pitch15", "kicks"], progress=False)
     b = ev.evaluate(["lqr"], [0.5], episodes=2, scenarios=["pitch15", "kicks"], progress=False)
-    key = (0.5, "kicks", "lqr:both:clipped")
+    key = (0.5, "kicks", DEFAULT_LQR)
     costs = [e["J"] for e in a.episodes[key]]
     assert costs == [e["J"] for e in b.episodes[key]]
     assert costs[0] != costs[1]  # different seeds, different kick sequences
     scenario = a.batches[key].scenario
     for seed, j in zip(scenario.seeds, costs, strict=True):
         assert j == pytest.approx(_manual_cost(LQRPolicy("both"), scenario, seed), rel=1e-9)
-    pitch = a.episodes[(0.5, "pitch15", "lqr:both:clipped")][0]
+    pitch = a.episodes[(0.5, "pitch15", DEFAULT_LQR)][0]
     assert 0.0 < pitch["settling_s"] < 60.0
     assert pitch["peak_pitch_deg"] == pytest.approx(15.0)
 
     written = ev.write_outputs(a, tmp_path, "towfish evaluate --policy lqr --speed 0.5 --episodes 2", plots=False)
     table = (tmp_path / "table_0.5ms.md").read_text()
-    assert "`lqr:both:clipped`" in table
+    assert f"`{DEFAULT_LQR}`" in table
     assert f"{np.mean(costs):.2f}" in table
     assert (tmp_path / "table_0.5ms.csv").read_text().startswith("speed,scenario,policy,n,J,J_ci95")
     assert tmp_path / "summary.md" in written
@@ -134,9 +135,10 @@ def test_learned_policy_gets_a_paired_lqr_reference_and_skips_lqr_only_scenarios
     zero = ev.Entry("zero", "zero", "learned", "mass", _SingleObsOnly(_Zero()))
     out = ev.evaluate([zero], [0.5], episodes=3, progress=False)
     labels = [e.label for e in out.entries]
-    assert labels == ["zero", "lqr:mass:clipped"]  # reference added automatically
+    reference = f"lqr:mass:{LQRPolicy.default_variant}"
+    assert labels == ["zero", reference]  # reference added automatically
     assert (0.5, "pitch15_unlimited", "zero") not in out.episodes
-    assert (0.5, "pitch15_unlimited", "lqr:mass:clipped") in out.episodes
+    assert (0.5, "pitch15_unlimited", reference) in out.episodes
     rows = {r["scenario"]: r for r in out.comparison}
     assert set(rows) == {"pitch15", "kicks", "pitch15_kicks", "goal (pooled)"}
     assert rows["goal (pooled)"]["n"] == 6
