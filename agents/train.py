@@ -47,6 +47,18 @@ def make_train_env(cfg: TrainConfig, seed: int, monitor_dir: str | None = None, 
 
     import towfish_env  # noqa: F401  (registers TowFish-v0)
 
+    if cfg.n_envs > 1:  # natively batched: one compiled call steps all envs (issue 6)
+        from agents.vec_env import TowFishSB3VecEnv
+
+        venv = TowFishSB3VecEnv(
+            cfg.n_envs,
+            monitor=True,
+            monitor_dir=monitor_dir,
+            monitor_override_existing=not append_monitor,
+            **cfg.env_kwargs(),
+        )
+        venv.seed(seed)
+        return venv
     # DummyVecEnv: the env step is a few microseconds of compiled code, far below the cost of
     # inter-process communication, and the machine has only 2 cores.
     return make_vec_env(

@@ -9,16 +9,22 @@ one compiled call per step.
 
 Per-step infos are kept small on purpose (building N dicts of 13 physics values would cost more
 than the physics at large N): ``info_keys`` adds chosen keys of the env's info to every dict.
+``monitor=True`` (or a ``monitor_dir``) adds what SB3's ``Monitor`` adds around each env:
+``info["episode"] = {"r", "l", "t"}`` at episode ends and, with a directory, one
+``<i>.monitor.csv`` per env in the same format as ``make_vec_env(..., monitor_dir=...)``.
 """
 
 from __future__ import annotations
 
+import os
+import time
 from collections.abc import Iterable, Sequence
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode
+from stable_baselines3.common.monitor import ResultsWriter
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
 from towfish_env.vector import _INFO_COLUMNS, TowFishVectorEnv
@@ -30,11 +36,22 @@ class TowFishSB3VecEnv(VecEnv):
     :param n_envs: number of envs.
     :param info_keys: keys of TowFishEnv's info to copy into every step's info dicts
         (e.g. ``("cost", "fin_saturated")``); default none.
+    :param monitor: add ``info["episode"]`` at episode ends, as SB3's ``Monitor`` does.
+    :param monitor_dir: also write ``<monitor_dir>/<i>.monitor.csv`` for env i (implies monitor).
+    :param monitor_override_existing: start new CSV files (True) or append to existing ones.
     :param env_kwargs: keywords of ``gym.make("TowFish-v0", ...)`` (speed, actuators, limits,
         ..., ``max_episode_steps``).
     """
 
-    def __init__(self, n_envs: int, info_keys: Iterable[str] = (), **env_kwargs: Any) -> None:
+    def __init__(
+        self,
+        n_envs: int,
+        info_keys: Iterable[str] = (),
+        monitor: bool = False,
+        monitor_dir: str | os.PathLike | None = None,
+        monitor_override_existing: bool = True,
+        **env_kwargs: Any,
+    ) -> None:
         env_kwargs.pop("autoreset_mode", None)
         self.venv = TowFishVectorEnv(num_envs=n_envs, autoreset_mode=AutoresetMode.SAME_STEP, **env_kwargs)
         self.info_keys = tuple(info_keys)
@@ -43,6 +60,21 @@ class TowFishSB3VecEnv(VecEnv):
             raise ValueError(f"info_keys {sorted(unknown)} are unknown; allowed: {sorted(_INFO_COLUMNS)}")
         super().__init__(n_envs, self.venv.single_observation_space, self.venv.single_action_space)
         self._actions: np.ndarray | None = None
+        # Episode statistics, as one Monitor per env would keep them.
+        self.monitor = monitor or monitor_dir is not None
+        self._t_start = time.time()
+        self._ep_return = np.zeros(n_envs)
+        self._ep_length = np.zeros(n_envs, dtype=np.int64)
+        self._writers: list[ResultsWriter] = []
+        if monitor_dir is not None:
+            os.makedirs(monitor_dir, exist_ok=True)
+            header = {"t_start": self._t_start, "env_id": "TowFish-v0"}
+            self._writers = [
+                ResultsWriter(
+                    os.path.join(monitor_dir, str(i)), header=header, override_existing=monitor_override_existing
+                )
+                for i in range(n_envs)
+            ]
 
     # ---- SB3 VecEnv API ----
     def reset(self) -> np.ndarray:
@@ -59,6 +91,8 @@ class TowFishSB3VecEnv(VecEnv):
                     done |= mask
                     obs, _ = self.venv.reset(seed=seeds, options={**opt, "reset_mask": mask})
         self.reset_infos = [{} for _ in range(self.num_envs)]
+        self._ep_return[:] = 0.0
+        self._ep_length[:] = 0
         self._reset_seeds()
         self._reset_options()
         return obs
@@ -74,12 +108,30 @@ class TowFishSB3VecEnv(VecEnv):
             kind = _INFO_COLUMNS[key][1]
             for info, value in zip(infos, values[:, j].tolist(), strict=True):
                 info[key] = kind(value)
+        if self.monitor:
+            # Monitor sums the float64 rewards one by one from 0 (Python's sum on 3.11): the same.
+            self._ep_return += rewards
+            self._ep_length += 1
         for i in np.flatnonzero(dones):
             infos[i]["terminal_observation"] = final_obs[i]
             infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+            if self.monitor:
+                episode = {
+                    "r": round(float(self._ep_return[i]), 6),
+                    "l": int(self._ep_length[i]),
+                    "t": round(time.time() - self._t_start, 6),
+                }
+                infos[i]["episode"] = episode
+                if self._writers:
+                    self._writers[i].write_row(episode)
+                self._ep_return[i] = 0.0
+                self._ep_length[i] = 0
         return obs, rewards.astype(np.float32), dones, infos
 
     def close(self) -> None:
+        for writer in self._writers:
+            writer.close()
+        self._writers = []
         self.venv.close()
 
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:

@@ -210,13 +210,14 @@ def test_stream_draws_are_numpys_to_the_bit():
 
 
 def test_sb3_adapter_matches_dummy_vec_env():
+    from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     from agents.vec_env import TowFishSB3VecEnv
 
     kwargs = dict(kick_rate=3.0, kick_std_deg_s=60.0, pitch_fail_deg=30.0, max_episode_steps=40)
-    batched = TowFishSB3VecEnv(4, info_keys=("cost",), **kwargs)
-    dummy = DummyVecEnv([lambda: gym.make("TowFish-v0", **kwargs) for _ in range(4)])
+    batched = TowFishSB3VecEnv(4, info_keys=("cost",), monitor=True, **kwargs)
+    dummy = DummyVecEnv([lambda: Monitor(gym.make("TowFish-v0", **kwargs)) for _ in range(4)])
     batched.seed(21)
     dummy.seed(21)
     np.testing.assert_array_equal(batched.reset(), dummy.reset())
@@ -235,6 +236,7 @@ def test_sb3_adapter_matches_dummy_vec_env():
             if "terminal_observation" in b:
                 np.testing.assert_array_equal(b["terminal_observation"], d["terminal_observation"])
                 assert b["TimeLimit.truncated"] == d["TimeLimit.truncated"]
+                assert (b["episode"]["r"], b["episode"]["l"]) == (d["episode"]["r"], d["episode"]["l"])
                 timeouts += b["TimeLimit.truncated"]
                 failures += not b["TimeLimit.truncated"]
             else:
