@@ -42,6 +42,7 @@ from towfish_env.towfish import ACTUATOR_SETS
 POLICY_FORMS = (
     "'lqr' (default variant, actuators both)",
     "'lqr:<actuators>[:<variant>]' (actuators fins|mass|both)",
+    "'passive[:<actuators>]' (zero action: the uncontrolled fish, a floor for every controller)",
     "'pretrained:<name>' (a shipped agent in agents/pretrained/)",
     "a run directory written by `towfish train` (optionally '<dir>@best' or '<dir>@final')",
     "a model zip inside such a run directory (best_model.zip or final_model.zip)",
@@ -93,6 +94,22 @@ def _load_run(path: Path, which: str | None, spec: str) -> Policy:
     return policy
 
 
+class PassivePolicy:
+    """Zero action on an actuator set: fins at 0, no force on the mass (the uncontrolled fish)."""
+
+    def __init__(self, actuators: str = "both") -> None:
+        if actuators not in ACTUATOR_SETS:
+            raise ValueError(f"actuators={actuators!r} is not allowed; choose one of {ACTUATOR_SETS}")
+        self.actuators = actuators
+        self.name = "passive" if actuators == "both" else f"passive:{actuators}"
+        self._n = 2 if actuators == "both" else 1
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        obs = np.asarray(observation)
+        shape = (self._n,) if obs.ndim == 1 else (obs.shape[0], self._n)
+        return np.zeros(shape, dtype=np.float32), None
+
+
 def resolve_policy(spec: str, params=None, limits: ActuatorLimits | None = None) -> Policy:
     """Turn a CLI policy spec into an object with ``predict``.
 
@@ -103,6 +120,11 @@ def resolve_policy(spec: str, params=None, limits: ActuatorLimits | None = None)
     An unknown spec raises ValueError listing the accepted forms.
     """
     spec = str(spec).strip()
+    if spec == "passive" or spec.startswith("passive:"):
+        parts = spec.split(":")
+        if len(parts) > 2 or (len(parts) == 2 and parts[1] not in ACTUATOR_SETS):
+            raise _unknown_spec(spec, f"passive takes one of the actuator sets {ACTUATOR_SETS}")
+        return PassivePolicy(parts[1] if len(parts) == 2 else "both")
     if spec == "lqr" or spec.startswith("lqr:"):
         from towfish_env.lqr import LQRPolicy
 
@@ -143,7 +165,7 @@ class Entry:
 
     spec: str
     label: str
-    kind: str  # "lqr" or "learned"
+    kind: str  # "lqr", "learned" or "baseline" (passive)
     actuators: str
     policy: Policy
     batched: bool | None = None
@@ -163,6 +185,7 @@ def make_entry(spec: str) -> Entry:
     """Resolve ``spec`` and describe it for the tables."""
     policy = resolve_policy(spec)
     is_lqr = spec == "lqr" or spec.startswith("lqr:")
+    is_passive = isinstance(policy, PassivePolicy)
     actuators = getattr(policy, "actuators", None)
     if actuators is None:
         env_kwargs = getattr(policy, "env_kwargs", {}) or {}
@@ -172,7 +195,18 @@ def make_entry(spec: str) -> Entry:
     label = getattr(policy, "name", None) or spec
     if spec.startswith("pretrained:"):
         label = spec
-    return Entry(spec=spec, label=str(label), kind="lqr" if is_lqr else "learned", actuators=actuators, policy=policy)
+    kind = "lqr" if is_lqr else "baseline" if is_passive else "learned"
+    return Entry(spec=spec, label=str(label), kind=kind, actuators=actuators, policy=policy)
+
+
+def trained_speeds(entry: Entry) -> tuple[float, float] | None:
+    """The speed range a learned policy was trained on (None: any / unknown)."""
+    speed = (getattr(entry.policy, "env_kwargs", None) or {}).get("speed")
+    if speed is None:
+        return None
+    if isinstance(speed, (list, tuple)):
+        return float(speed[0]), float(speed[1])
+    return float(speed), float(speed)
 
 
 def _check_learned_limits(entry: Entry, scenario: Scenario) -> str | None:
@@ -587,12 +621,14 @@ def evaluate(
     scenarios: Sequence[str] | None = None,
     progress: bool = True,
     auto_reference: bool = True,
+    off_distribution: bool = False,
 ) -> Evaluation:
     """Evaluate every policy of ``specs`` (CLI specs or ready :class:`Entry` objects) on the
     suite's scenarios at ``speeds``.
 
     For each learned policy without an LQR of the same actuator set in ``specs``, the default
     LQR on that set is added (``auto_reference``) so the paired comparison always has a reference.
+    A learned policy only runs at speeds inside its training range unless ``off_distribution``.
     """
     suite = load_suite(suite) if isinstance(suite, str) else suite
     speeds = [suite.check_speed(v) for v in speeds]
@@ -612,10 +648,14 @@ def evaluate(
     for speed in speeds:
         for sc in suite.scenarios(speed, episodes=episodes, only=scenarios):
             for e in entries:
-                if sc.applies_to(e.kind, e.actuators):
-                    plan.append((sc, e))
+                kind = "lqr" if e.kind == "baseline" else e.kind
+                trained = trained_speeds(e) if e.kind == "learned" else None
+                if not sc.applies_to(kind, e.actuators):
+                    skipped.append(f"{e.label} on {sc.id} @ {speed:g} m/s (not a {kind}/{e.actuators} scenario)")
+                elif trained and not off_distribution and not trained[0] - 1e-9 <= speed <= trained[1] + 1e-9:
+                    skipped.append(f"{e.label} @ {speed:g} m/s: trained on {trained} m/s (use --off-distribution)")
                 else:
-                    skipped.append(f"{e.label} on {sc.id} @ {speed:g} m/s (not a {e.kind}/{e.actuators} scenario)")
+                    plan.append((sc, e))
     warned = set()
     batches, results = {}, {}
     bar = _progress(plan, progress)
@@ -681,6 +721,8 @@ def write_outputs(ev: Evaluation, out: Path, command: str, plots: bool = True) -
         summary += [f"## V̄ = {speed:g} m/s", "", speed_table_md(ev.summary, speed, settling_note=False)]
     if ev.comparison:
         summary += ["## Paired comparison (learned / LQR)", "", comparison_md(ev.comparison)]
+    if ev.skipped:
+        summary += ["## Not run", ""] + [f"- {s}" for s in dict.fromkeys(ev.skipped)] + [""]
     (out / "summary.md").write_text("\n".join(summary))
     written.append(out / "summary.md")
     return written
@@ -712,6 +754,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--episodes", type=int, default=None, help="cap episodes per scenario (the first seeds; for quick checks)"
     )
     parser.add_argument("--out", type=Path, default=Path("results"), help="output folder (default: results/)")
+    parser.add_argument(
+        "--off-distribution",
+        action="store_true",
+        help="also run learned policies at speeds outside their training range (skipped by default)",
+    )
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     parser.add_argument("--quiet", action="store_true", help="no progress bar, no tables on stdout")
 
@@ -732,6 +779,7 @@ def run(args: argparse.Namespace) -> int:
             episodes=args.episodes,
             scenarios=args.scenario,
             progress=not args.quiet,
+            off_distribution=args.off_distribution,
         )
     except (ValueError, FileNotFoundError) as exc:
         print(f"towfish evaluate: error: {exc}", file=sys.stderr)
@@ -743,6 +791,8 @@ def run(args: argparse.Namespace) -> int:
             print(f"\nV̄ = {speed:g} m/s\n" + speed_table_md(ev.summary, speed, settling_note=False))
         if ev.comparison:
             print(comparison_md(ev.comparison))
+        for note in dict.fromkeys(s for s in ev.skipped if "off-distribution" in s):
+            print(f"skipped: {note}")
         print(f"{len(written)} files in {args.out}/ ({time.perf_counter() - t0:.1f} s)")
     return 0
 
@@ -759,6 +809,8 @@ def _command(args: argparse.Namespace) -> str:
         parts.append(f"--scenario {s}")
     if args.episodes is not None:
         parts.append(f"--episodes {args.episodes}")
+    if args.off_distribution:
+        parts.append("--off-distribution")
     parts.append(f"--out {shlex.quote(str(args.out))}")
     return " ".join(parts)
 

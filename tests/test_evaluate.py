@@ -146,8 +146,21 @@ def test_learned_policy_gets_a_paired_lqr_reference_and_skips_lqr_only_scenarios
     assert rows["pitch15"]["ratio"] > 1.0
 
 
+def test_learned_policies_stay_inside_their_training_speeds_unless_asked():
+    zero = ev.Entry("zero", "zero", "learned", "mass", _SingleObsOnly(_Zero()))
+    zero.policy.env_kwargs = _Zero.env_kwargs
+    out = ev.evaluate([zero, "passive:mass"], [0.5, 3.0], episodes=1, scenarios=["pitch15"], progress=False)
+    assert (0.5, "pitch15", "zero") in out.episodes and (3.0, "pitch15", "zero") not in out.episodes
+    assert any("trained on (0.5, 0.5)" in s for s in out.skipped)
+    passive = out.episodes[(3.0, "pitch15", "passive:mass")][0]
+    assert passive["rms_force_N"] == 0.0 and passive["rms_fin_deg"] == 0.0
+    out = ev.evaluate([zero], [3.0], episodes=1, scenarios=["pitch15"], progress=False, off_distribution=True)
+    assert (3.0, "pitch15", "zero") in out.episodes
+
+
 class _Zero:
     actuators = "mass"
+    env_kwargs = {"speed": 0.5, "actuators": "mass"}  # what a TrainedPolicy carries from its config
 
     def predict(self, obs, state=None, episode_start=None, deterministic=True):
         return np.zeros(1, dtype=np.float32), None
