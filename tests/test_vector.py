@@ -178,7 +178,7 @@ def _normals(raw, n):
     out = np.empty(n)
     c = 0
     for i in range(n):
-        out[i], c = env_kernel._standard_normal(raw, 0, c)
+        out[i], c = env_kernel._standard_normal(raw, 0, c, env_kernel.ZIGGURAT_K, env_kernel.ZIGGURAT_WF)
     return out, c
 
 
@@ -260,3 +260,15 @@ def test_ppo_trains_on_the_batched_env():
     assert len(model.ep_info_buffer) == 0  # no Monitor: episode stats come from VecMonitor when wanted
     action, _ = model.predict(env.reset(), deterministic=True)
     assert action.shape == (8, 2)
+
+
+def test_threaded_kernel_gives_the_same_bits():
+    kwargs = dict(kick_rate=4.0, kick_std_deg_s=50.0, max_episode_steps=30)
+    serial = TowFishVectorEnv(num_envs=7, parallel=False, **kwargs)
+    threaded = TowFishVectorEnv(num_envs=7, parallel=True, **kwargs)
+    np.testing.assert_array_equal(serial.reset(seed=1)[0], threaded.reset(seed=1)[0])
+    rng = np.random.default_rng(2)
+    for _ in range(100):
+        actions = rng.uniform(-1, 1, size=(7, 2))
+        for x, y in zip(serial.step(actions)[:4], threaded.step(actions)[:4], strict=True):
+            np.testing.assert_array_equal(x, y)

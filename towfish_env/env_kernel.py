@@ -25,7 +25,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 from numba.extending import register_jitable
 
 # NumPy's ziggurat tables, as vendored by numba for its own np.random.Generator support.
@@ -329,9 +329,17 @@ def _poisson_mult(raw, e, c, enlam):
             return k, c
 
 
+ZIGGURAT_K = np.ascontiguousarray(ki_double, dtype=np.uint64)
+"""NumPy's ziggurat tables, passed to the kernels as arguments (parallel kernels cannot be cached
+with large global arrays): ``ZIGGURAT_K`` = ki_double, ``ZIGGURAT_WF`` = [wi_double, fi_double]."""
+ZIGGURAT_WF = np.ascontiguousarray(np.stack([wi_double, fi_double]), dtype=np.float64)
+
+
 @register_jitable
-def _standard_normal(raw, e, c):
+def _standard_normal(raw, e, c, ki, wf):
     """NumPy's random_standard_normal (ziggurat). Returns (z, cursor)."""
+    wi = wf[0]
+    fi = wf[1]
     while True:
         r = _next_uint64(raw, e, c)
         c += 1
@@ -339,10 +347,10 @@ def _standard_normal(raw, e, c):
         r = r >> np.uint64(8)
         sign = r & np.uint64(1)
         rabs = (r >> np.uint64(1)) & np.uint64(0x000FFFFFFFFFFFFF)
-        x = float(rabs) * wi_double[idx]
+        x = float(rabs) * wi[idx]
         if sign != np.uint64(0):
             x = -x
-        if rabs < ki_double[idx]:
+        if rabs < ki[idx]:
             return x, c
         if idx == 0:
             while True:
@@ -356,7 +364,7 @@ def _standard_normal(raw, e, c):
         else:
             u = _next_double(raw, e, c)
             c += 1
-            if (fi_double[idx - 1] - fi_double[idx]) * u + fi_double[idx] < math.exp(-0.5 * x * x):
+            if (fi[idx - 1] - fi[idx]) * u + fi[idx] < math.exp(-0.5 * x * x):
                 return x, c
 
 
@@ -437,14 +445,9 @@ def pairwise_sum(a):
     return _pairwise_sum(a, a.shape[0])
 
 
-@njit(cache=True)
-def step_vector(work, obs, actions, cfg, raw, cursor, stepping, status):
-    """Draw the kicks from each row's stream, then one control period for rows ``stepping``.
-
-    ``status[e]`` is set to 1 for a row whose stream buffer ran out (that row was left
-    untouched: refill it and call again for those rows). Returns the number of such rows, or
-    −(e + 1) if row e's action is not finite (then nothing was changed).
-    """
+@register_jitable
+def _draw_and_advance(work, obs, actions, cfg, raw, cursor, stepping, status, zk, zwf):
+    """Body of :func:`step_vector` on a block of rows (the parallel version runs one per thread)."""
     n = work.shape[0]
     n_act = int(cfg[K_NACT])
     for e in range(n):
@@ -475,7 +478,7 @@ def step_vector(work, obs, actions, cfg, raw, cursor, stepping, status):
             if k > jumps.shape[0]:
                 jumps = np.empty(k)
             for j in range(k):
-                z, c = _standard_normal(raw, e, c)
+                z, c = _standard_normal(raw, e, c, zk, zwf)
                 jumps[j] = 0.0 + std * z  # NumPy's normal(loc, scale): loc + scale · z
             jump = _pairwise_sum(jumps, k) * DEG2RAD
         if c > raw.shape[1]:
@@ -488,3 +491,50 @@ def step_vector(work, obs, actions, cfg, raw, cursor, stepping, status):
         work[e, C_JUMP] = jump
     _advance(work, obs, actions, cfg, go)
     return n_short
+
+
+@njit(cache=True)
+def step_vector(work, obs, actions, cfg, raw, cursor, stepping, status, zk, zwf):
+    """Draw the kicks from each row's stream, then one control period for rows ``stepping``.
+
+    ``status[e]`` is set to 1 for a row whose stream buffer ran out (that row was left
+    untouched: refill it and call again for those rows). Returns the number of such rows, or
+    −(e + 1) if row e's action is not finite (then nothing was changed). ``zk``, ``zwf``:
+    :data:`ZIGGURAT_K`, :data:`ZIGGURAT_WF`.
+    """
+    return _draw_and_advance(work, obs, actions, cfg, raw, cursor, stepping, status, zk, zwf)
+
+
+@njit(cache=True, parallel=True)
+def step_vector_parallel(work, obs, actions, cfg, raw, cursor, stepping, status, zk, zwf, n_blocks):
+    """:func:`step_vector` with the rows split into ``n_blocks`` blocks run by numba's threads.
+
+    Rows are independent, so the result is the same to the last bit for any thread count.
+    """
+    n = work.shape[0]
+    n_act = int(cfg[K_NACT])
+    for e in range(n):  # validate everything first: nothing may change on bad input
+        if stepping[e]:
+            for j in range(n_act):
+                if not math.isfinite(actions[e * n_act + j]):
+                    return -(e + 1)
+    n_blocks = max(1, min(n_blocks, n))
+    size = (n + n_blocks - 1) // n_blocks
+    short = np.zeros(n_blocks, dtype=np.int64)
+    for b in prange(n_blocks):
+        lo = b * size
+        hi = min(n, lo + size)
+        if lo < hi:
+            short[b] = _draw_and_advance(
+                work[lo:hi],
+                obs[lo:hi],
+                actions[lo * n_act : hi * n_act],
+                cfg,
+                raw[lo:hi],
+                cursor[lo:hi],
+                stepping[lo:hi],
+                status[lo:hi],
+                zk,
+                zwf,
+            )
+    return short.sum()

@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import numba
 import numpy as np
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
@@ -74,6 +75,10 @@ class TowFishVectorEnv(VectorEnv):
     * ``autoreset_mode``: ``AutoresetMode.NEXT_STEP`` (default: the step after a done returns
       the reset observation, reward 0 and ignores the action) or ``SAME_STEP`` (the done step
       returns the reset observation; the final one is in ``info["final_obs"]``).
+    * ``parallel``: split the rows over numba's threads (``numba.set_num_threads`` /
+      ``NUMBA_NUM_THREADS``). Off by default: it pays only on idle cores (on a 2-core machine
+      with one core busy it halves the throughput, see README "Performance"). Results are
+      identical to the last bit either way.
 
     Observations are (N, 9) float32, rewards (N,) float64, info a dict of (N,) arrays with
     ``_key`` masks, as ``SyncVectorEnv`` returns them. ``states`` is a read-only (N, 7) view
@@ -88,6 +93,7 @@ class TowFishVectorEnv(VectorEnv):
         max_episode_steps: int | None = MAX_EPISODE_STEPS,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         render_mode: str | None = None,
+        parallel: bool = False,
         **env_kwargs: Any,
     ) -> None:
         if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
@@ -117,6 +123,7 @@ class TowFishVectorEnv(VectorEnv):
         self.initial_pitch_deg = self.template.initial_pitch_deg
 
         n = self.num_envs
+        self.parallel = bool(parallel)
         self._cfg = self.template._cfg
         self._n_act = self.single_action_space.shape[0]
         self._work = np.zeros((n, env_kernel.N_COLS))
@@ -285,18 +292,14 @@ class TowFishVectorEnv(VectorEnv):
         else:
             resetting = None
             stepping = self._all
-        short = env_kernel.step_vector(
-            self._work, self._obs, flat, self._cfg, self._raw, self._cursor, stepping, self._status
-        )
+        short = self._step_kernel(flat, stepping)
         if short < 0:
             e = -short - 1
             raise ValueError(f"actions[{e}] contains NaN or inf: {a[e]!r}")
         while short > 0:  # a stream ran out mid-step (rare): refill it and step those envs again
             redo = self._status.astype(bool)
             self._refill(np.flatnonzero(redo))
-            short = env_kernel.step_vector(
-                self._work, self._obs, flat, self._cfg, self._raw, self._cursor, redo, self._status
-            )
+            short = self._step_kernel(flat, redo)
         steps = self._steps
         steps[stepping] += 1
         terminated = self._work[:, C_TERMINATED] != 0.0
@@ -308,6 +311,23 @@ class TowFishVectorEnv(VectorEnv):
             terminated &= stepping
             truncated &= stepping
         return stepping, resetting, terminated, truncated
+
+    def _step_kernel(self, flat_actions: np.ndarray, stepping: np.ndarray) -> int:
+        args = (
+            self._work,
+            self._obs,
+            flat_actions,
+            self._cfg,
+            self._raw,
+            self._cursor,
+            stepping,
+            self._status,
+            env_kernel.ZIGGURAT_K,
+            env_kernel.ZIGGURAT_WF,
+        )
+        if self.parallel:
+            return env_kernel.step_vector_parallel(*args, numba.get_num_threads())
+        return env_kernel.step_vector(*args)
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         """Step all envs with ``actions`` (N, n_act) in [-1, 1]."""
