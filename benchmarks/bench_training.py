@@ -1,0 +1,199 @@
+"""Training throughput (env steps/s) of PPO and SAC on this machine, and wall times of full runs.
+
+    python benchmarks/bench_training.py throughput          # -> benchmarks/results/training_throughput.md
+    python benchmarks/bench_training.py wall-times runs/    # -> benchmarks/results/training_wall_times.md
+
+``throughput`` times ``model.learn`` with each full config's hyperparameters (no evaluation, no
+checkpoints) for a fixed number of steps after a warm-up, with 1 and 2 torch threads.
+``wall-times`` collects ``summary.json`` / ``evaluations.npz`` of finished runs (``towfish train``
+writes them) and, when ``towfish_env.lqr`` exists, the LQR's mean return on the same evaluation
+episodes for a sanity check. Not a test: numbers depend on the machine and its load.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results"
+
+
+def _load_avg() -> str:
+    try:
+        return " / ".join(f"{x:.2f}" for x in os.getloadavg())
+    except OSError:
+        return "n/a"
+
+
+def measure(config: Path, steps: int, threads: int, repeats: int) -> dict:
+    """Steps/s of ``model.learn`` for ``steps`` steps with the config's hyperparameters (best of ``repeats``)."""
+    import torch
+
+    from agents.config import load_config
+    from agents.train import algo_class, make_train_env, normalize_env, sb3_kwargs
+
+    torch.set_num_threads(threads)
+    cfg = load_config(config)
+    kwargs = sb3_kwargs(cfg)
+    if cfg.algo == "sac":
+        kwargs["learning_starts"] = 100  # time the gradient-step regime, not the random warm-up
+    venv = normalize_env(make_train_env(cfg, seed=cfg.seed), cfg)
+    model = algo_class(cfg.algo)(cfg.policy, venv, seed=cfg.seed, device="cpu", verbose=0, **kwargs)
+    warmup = cfg.n_steps * cfg.n_envs if cfg.algo == "ppo" else 300  # compile, allocate, fill
+    model.learn(warmup)
+    rates = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        model.learn(steps, reset_num_timesteps=False)
+        rates.append(steps / (time.perf_counter() - t0))
+    venv.close()
+    return {"config": config.stem, "algo": cfg.algo, "threads": threads, "steps": steps, "steps_per_s": max(rates)}
+
+
+def throughput(args: argparse.Namespace) -> None:
+    rows = []
+    plan = [("ppo_sampling", 3 * 4096), ("sac_sampling", 1000)]
+    for name, steps in plan:
+        for threads in (1, 2):
+            row = measure(ROOT / "configs" / f"{name}.yaml", steps, threads, args.repeats)
+            print(f"{row['config']:<14} threads={threads}: {row['steps_per_s']:8.0f} steps/s")
+            rows.append(row)
+    lines = [
+        "# Training throughput (env steps/s)",
+        "",
+        f"`python benchmarks/bench_training.py throughput` on {platform.processor() or platform.machine()}, "
+        f"{os.cpu_count()} cores, load average before/after {args._load0} / {_load_avg()} "
+        "(the machine is shared: other jobs run too). `model.learn` only: no evaluation, no checkpoints; "
+        "best of {args.repeats} repeats.".replace("{args.repeats}", str(args.repeats)),
+        "",
+        "| config | algo | torch threads | steps timed | steps/s |",
+        "|---|---|---|---|---|",
+    ]
+    lines += [
+        f"| {r['config']} | {r['algo'].upper()} | {r['threads']} | {r['steps']} | {r['steps_per_s']:.0f} |"
+        for r in rows
+    ]
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    out = RESULTS / "training_throughput.md"
+    out.write_text("\n".join(lines) + "\n")
+    (RESULTS / "training_throughput.json").write_text(json.dumps(rows, indent=2) + "\n")
+    print(f"wrote {out}")
+
+
+def _mean_return(policy, cfg, n_episodes: int) -> float:
+    """Mean return of ``policy`` on the run's evaluation episodes (the EvalCallback's: same seed, same sequence)."""
+    import gymnasium as gym
+
+    import towfish_env  # noqa: F401
+
+    env = gym.make("TowFish-v0", **cfg.env_kwargs())
+    returns, total = [], 0.0
+    obs, _ = env.reset(seed=cfg.eval_seed)
+    while len(returns) < n_episodes:
+        action, _ = policy.predict(obs)
+        obs, reward, terminated, truncated, _ = env.step(action)
+        total += reward
+        if terminated or truncated:
+            returns.append(total)
+            total = 0.0
+            obs, _ = env.reset()
+    env.close()
+    return float(np.mean(returns))
+
+
+def _lqr_return(cfg, n_episodes: int) -> float | None:
+    """The (clipped) LQR on the same episodes, or None while ``towfish_env/lqr.py`` does not exist."""
+    try:
+        from towfish_env.lqr import LQRPolicy
+    except ImportError:
+        return None
+    return _mean_return(LQRPolicy(actuators=cfg.env.actuators), cfg, n_episodes)
+
+
+def _agent_return(run_dir: Path, cfg, n_episodes: int) -> float:
+    """The run's best model on the same episodes, through ``load_trained`` (checks the saved stats)."""
+    from agents.policies import load_trained
+
+    return _mean_return(load_trained(run_dir, which="best"), cfg, n_episodes)
+
+
+def wall_times(args: argparse.Namespace) -> None:
+    from agents.config import load_config
+
+    rows = []
+    for run_dir in sorted(p.parent for p in Path(args.runs).glob("*/summary.json")):
+        summary = json.loads((run_dir / "summary.json").read_text())
+        if not summary.get("finished") or not (run_dir / "config.yaml").exists():
+            continue
+        cfg = load_config(run_dir / "config.yaml")
+        evaluations = np.load(run_dir / "evaluations.npz")
+        means = evaluations["results"].mean(axis=1)
+        steps = summary["num_timesteps"]
+        wall = summary["wall_time_s"]
+        rows.append(
+            {
+                "run": run_dir.name,
+                "algo": cfg.algo,
+                "speed": cfg.env_kwargs().get("speed"),
+                "n_timesteps": steps,
+                "wall_time_min": wall / 60,
+                "steps_per_s": steps / wall,
+                "final_eval": float(means[-1]),
+                "best_eval": float(means.max()),
+                "best_at": int(evaluations["timesteps"][int(np.argmax(means))]),
+                "agent_check": _agent_return(run_dir, cfg, cfg.n_eval_episodes),
+                "lqr": _lqr_return(cfg, cfg.n_eval_episodes),
+                "n_eval_episodes": cfg.n_eval_episodes,
+            }
+        )
+        print(rows[-1])
+    fmt = lambda v: "n/a" if v is None else f"{v:.1f}"  # noqa: E731
+    lines = [
+        "# Full training runs: wall time and evaluation return",
+        "",
+        "`towfish train configs/<name>.yaml --output runs/<name>` one run at a time on the shared 2-core "
+        "machine (other engineers' jobs ran alongside), then "
+        f"`python benchmarks/bench_training.py wall-times {args.runs}`.",
+        "Returns are −J on the run's fixed evaluation episodes (`eval_seed`, `n_eval_episodes`; random "
+        "initial pitch in ±15°, pitch kicks on): *final eval* is the last EvalCallback evaluation, *best eval* "
+        "the best one (`best_model.zip`), *best model re-run* re-plays those episodes through "
+        "`agents.policies.load_trained`, *LQR* is `towfish_env.lqr.LQRPolicy` (clipped) on the same episodes. "
+        "Higher (closer to 0) is better.",
+        "",
+        "| run | algo | speed (m/s) | timesteps | wall time (min) | steps/s | final eval | best eval (at step) "
+        "| best model re-run | LQR |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['run']} | {r['algo'].upper()} | {r['speed']} | {r['n_timesteps']} | {r['wall_time_min']:.1f} "
+            f"| {r['steps_per_s']:.0f} | {r['final_eval']:.1f} | {r['best_eval']:.1f} ({r['best_at']}) "
+            f"| {r['agent_check']:.1f} | {fmt(r['lqr'])} |"
+        )
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    out = RESULTS / "training_wall_times.md"
+    out.write_text("\n".join(lines) + "\n")
+    print(f"wrote {out}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="what", required=True)
+    p = sub.add_parser("throughput", help="steps/s of PPO and SAC with the full configs' hyperparameters")
+    p.add_argument("--repeats", type=int, default=2)
+    w = sub.add_parser("wall-times", help="table of finished runs (summary.json + evaluations.npz)")
+    w.add_argument("runs", nargs="?", default=str(ROOT / "runs"))
+    args = parser.parse_args()
+    args._load0 = _load_avg()
+    throughput(args) if args.what == "throughput" else wall_times(args)
+
+
+if __name__ == "__main__":
+    main()
