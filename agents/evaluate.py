@@ -193,8 +193,11 @@ def make_entry(spec: str) -> Entry:
     if actuators not in ACTUATOR_SETS:
         raise ValueError(f"policy {spec!r}: actuators {actuators!r} not in {ACTUATOR_SETS}")
     label = getattr(policy, "name", None) or spec
+    model_path = getattr(policy, "model_path", None)
     if spec.startswith("pretrained:"):
         label = spec
+    elif model_path is not None:  # a run directory: say which checkpoint
+        label = f"{label}@{'best' if Path(model_path).name == 'best_model.zip' else 'final'}"
     kind = "lqr" if is_lqr else "baseline" if is_passive else "learned"
     return Entry(spec=spec, label=str(label), kind=kind, actuators=actuators, policy=policy)
 

@@ -235,15 +235,18 @@ def test_cli_writes_tables_and_plots(tmp_path):
 
 def test_pretrained_agents_load_and_evaluate():
     names = ev.available_pretrained()
-    if not names:
-        pytest.skip("no agents shipped yet")
+    assert "sac_sampling" in names  # the agent the README's commands use
+    suite = load_suite()
     for name in names:
         entry = ev.make_entry(f"pretrained:{name}")
         assert entry.kind == "learned" and entry.actuators in ("fins", "mass", "both")
         folder = ev.pretrained_dir() / name
-        assert sum(p.stat().st_size for p in folder.iterdir()) < 2_000_000, f"{name} is too big to ship"
-        out = ev.evaluate([entry], [0.5, 3.0], episodes=2, scenarios=["pitch15", "kicks"], progress=False)
-        for speed in (0.5, 3.0):
+        assert sum(p.stat().st_size for p in folder.iterdir()) < 1_000_000, f"{name} is too big to ship"
+        lo, hi = ev.trained_speeds(entry) or (0.5, 3.0)
+        speeds = sorted({v for v in suite.speeds if lo <= v <= hi} & {lo, hi})
+        assert speeds, f"{name}: trained at {lo}-{hi} m/s, no suite speed there"
+        out = ev.evaluate([entry], speeds, episodes=2, scenarios=["pitch15", "kicks"], progress=False)
+        for speed in speeds:
             eps = out.episodes[(speed, "kicks", entry.label)]
-            assert len(eps) == 2 and all(np.isfinite(e["J"]) for e in eps)
-        assert any(r["lqr"].startswith("lqr:") for r in out.comparison)
+            assert len(eps) == 2 and all(np.isfinite(e["J"]) and e["steps"] > 0 for e in eps)
+        assert {r["lqr"] for r in out.comparison} == {f"lqr:{entry.actuators}:{LQRPolicy.default_variant}"}
