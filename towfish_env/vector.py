@@ -43,6 +43,7 @@ from towfish_env.towfish import TowFishEnv
 
 _BUFFER = 256  # raw 64-bit outputs prefetched per env stream
 _RESERVE = 64  # refill a stream before a step when fewer remain (a step uses 1 or 2)
+_PARALLEL_FROM = 64  # fewer rows than this run serially even with parallel=True (launch cost)
 _TWO_POW_M53 = 1.0 / 9007199254740992.0
 
 # info key -> (work column, kind): the keys and types TowFishEnv's info has.
@@ -325,7 +326,7 @@ class TowFishVectorEnv(VectorEnv):
             env_kernel.ZIGGURAT_K,
             env_kernel.ZIGGURAT_WF,
         )
-        if self.parallel:
+        if self.parallel and self.num_envs >= _PARALLEL_FROM:
             return env_kernel.step_vector_parallel(*args, numba.get_num_threads())
         return env_kernel.step_vector(*args)
 

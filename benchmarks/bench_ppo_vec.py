@@ -1,0 +1,137 @@
+"""PPO training throughput: N single envs (DummyVecEnv) vs the batched env, at the same n_envs.
+
+    python benchmarks/bench_ppo_vec.py     # writes benchmarks/results/ppo_vec.{md,csv}
+
+Both sides are built as ``towfish train`` builds them: ``make_vec_env`` (a ``Monitor`` per
+``gym.make`` env, ``DummyVecEnv``) against :class:`agents.vec_env.TowFishSB3VecEnv` with
+``monitor=True``. PPO uses SB3's defaults with ``n_steps = 2048 / n_envs`` (one 2048-step rollout
+per update, 10 epochs of minibatch 64), one torch thread, CPU. The time spent inside the env's
+``step_wait`` is measured separately to show how much of training the env costs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import time
+from pathlib import Path
+
+from stable_baselines3.common.vec_env import VecEnvWrapper
+
+import towfish_env  # noqa: F401  (registers TowFish-v0)
+
+RESULTS = Path(__file__).resolve().parent / "results"
+
+
+class EnvTimer(VecEnvWrapper):
+    """Accumulates the wall time spent stepping the wrapped VecEnv."""
+
+    def __init__(self, venv) -> None:
+        super().__init__(venv)
+        self.seconds = 0.0
+        self.steps = 0
+
+    def reset(self):
+        return self.venv.reset()
+
+    def step_wait(self):
+        start = time.perf_counter()
+        out = self.venv.step_wait()
+        self.seconds += time.perf_counter() - start
+        self.steps += self.num_envs
+        return out
+
+
+def make_env(kind: str, n_envs: int, seed: int):
+    if kind == "DummyVecEnv of gym.make":
+        from stable_baselines3.common.env_util import make_vec_env
+        from stable_baselines3.common.vec_env import DummyVecEnv
+
+        return make_vec_env("TowFish-v0", n_envs=n_envs, seed=seed, vec_env_cls=DummyVecEnv)
+    from agents.vec_env import TowFishSB3VecEnv
+
+    venv = TowFishSB3VecEnv(n_envs, monitor=True)
+    venv.seed(seed)
+    return venv
+
+
+def run(kind: str, n_envs: int, timesteps: int) -> dict:
+    import torch
+    from stable_baselines3 import PPO
+
+    torch.set_num_threads(1)
+    env = EnvTimer(make_env(kind, n_envs, seed=0))
+    model = PPO("MlpPolicy", env, n_steps=2048 // n_envs, seed=0, device="cpu")
+    start = time.perf_counter()
+    model.learn(total_timesteps=timesteps)
+    wall = time.perf_counter() - start
+    env.close()
+    return {
+        "steps_per_s": model.num_timesteps / wall,
+        "env_steps_per_s": env.steps / env.seconds,
+        "env_share": env.seconds / wall,
+    }
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--n-envs", type=int, nargs="+", default=[4, 16, 64])
+    parser.add_argument("--timesteps", type=int, default=8192, help="PPO steps per run (4 updates)")
+    parser.add_argument("--repeats", type=int, default=2)
+    args = parser.parse_args()
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    from bench_step import machine
+
+    kinds = ["DummyVecEnv of gym.make", "TowFishSB3VecEnv (batched)"]
+    rows = []
+    for n in args.n_envs:
+        results = {k: [] for k in kinds}
+        for _ in range(args.repeats):
+            for kind in kinds:  # interleaved, so both see the same load
+                results[kind].append(run(kind, n, args.timesteps))
+        for kind in kinds:
+            best = max(results[kind], key=lambda r: r["steps_per_s"])
+            rows.append({"n_envs": n, "env": kind, **best, "all": [r["steps_per_s"] for r in results[kind]]})
+            print(
+                f"n_envs={n:3d} {kind:28s} PPO {best['steps_per_s']:7,.0f} steps/s "
+                f"(env {best['env_share']:.0%} of the time, {best['env_steps_per_s']:,.0f} env steps/s)"
+            )
+
+    with open(RESULTS / "ppo_vec.csv", "w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(["n_envs", "env", "ppo_steps_per_s", "env_share", "env_steps_per_s", "all_runs"])
+        for r in rows:
+            writer.writerow(
+                [r["n_envs"], r["env"], f"{r['steps_per_s']:.0f}", f"{r['env_share']:.3f}",
+                 f"{r['env_steps_per_s']:.0f}", " ".join(f"{x:.0f}" for x in r["all"])]
+            )  # fmt: skip
+
+    def get(kind: str, n: int) -> dict:
+        return next(r for r in rows if r["env"] == kind and r["n_envs"] == n)
+
+    lines = [
+        "# PPO training steps per second",
+        "",
+        f"Machine: {machine()}.  ",
+        f"Command: `python benchmarks/bench_ppo_vec.py --timesteps {args.timesteps}` (SB3 PPO defaults, "
+        f"n_steps = 2048 / n_envs, 1 torch thread; best of {args.repeats} interleaved runs).",
+        "",
+        "| n_envs | PPO steps/s, DummyVecEnv | PPO steps/s, batched | speed-up | env share of training time "
+        "(Dummy → batched) |",
+        "|---:|---:|---:|---:|---|",
+    ]
+    for n in args.n_envs:
+        d, b = get(kinds[0], n), get(kinds[1], n)
+        lines.append(
+            f"| {n} | {d['steps_per_s']:,.0f} | {b['steps_per_s']:,.0f} | {b['steps_per_s'] / d['steps_per_s']:.2f}× "
+            f"| {d['env_share']:.0%} → {b['env_share']:.0%} |"
+        )
+    lines.append("")
+    text = "\n".join(lines)
+    (RESULTS / "ppo_vec.md").write_text(text)
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
