@@ -16,6 +16,7 @@ import csv
 import time
 from pathlib import Path
 
+import numpy as np
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
 import towfish_env  # noqa: F401  (registers TowFish-v0)
@@ -83,6 +84,11 @@ def main() -> int:
     from bench_step import machine
 
     kinds = ["DummyVecEnv of gym.make", "TowFishSB3VecEnv (batched)"]
+    for kind in kinds:  # load the compiled kernels (numba cache) outside the timings
+        warm = make_env(kind, 2, seed=0)
+        warm.reset()
+        warm.step(np.zeros((2, 2), dtype=np.float32))
+        warm.close()
     rows = []
     for n in args.n_envs:
         results = {k: [] for k in kinds}
