@@ -1,9 +1,9 @@
 # PPO over the whole speed range: V ~ U(0.5, 3) m/s drawn per episode, so one policy serves both
 # the sampling and the search mode (the observation carries the scaled speed, entry 8). Recipe of
-# ppo_sampling.yaml (gamma 0.99 for the slow end), more steps for the wider task.
+# ppo_sampling.yaml (gamma 0.99 for the slow end), 3e6 steps for the wider task (ppo_sampling: 2e6 in 9 min).
 algo: ppo
 seed: 0
-n_timesteps: !!float 2.5e6
+n_timesteps: !!float 3e6
 policy: MlpPolicy
 n_envs: 4
 normalize: true
