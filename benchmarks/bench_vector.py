@@ -10,6 +10,8 @@ Configurations, all stepping N TowFish-v0 with the same random actions in [-1, 1
 * ``AsyncVectorEnv, 2 workers``: gymnasium's ``AsyncVectorEnv`` over 2 worker processes, each
   holding a ``SyncVectorEnv`` of N/2 envs (one process per env would mean 4096 processes on 2
   cores; 1 worker at N = 1).
+* ``physics kernel only``: :func:`towfish_env.dynamics.step_batch` on N rows, no env around it:
+  the ceiling for any env built on this physics.
 
 Each timing runs for at least ``--seconds`` of wall time after a warm-up; every configuration is
 timed ``--repeats`` times (interleaved) and the best is reported (on a shared machine the best is
@@ -61,7 +63,40 @@ class SyncBlock(gym.Env):
         self.vec.close()
 
 
+class PhysicsOnly:
+    """dynamics.step_batch on n rows, with just enough of the env API to be timed alike."""
+
+    def __init__(self, n: int) -> None:
+        from towfish_env import dynamics
+
+        env = gym.make("TowFish-v0").unwrapped
+        self.dynamics, self.env, self.n = dynamics, env, n
+        self.action_space = gym.spaces.Box(-1, 1, (n, 2))
+        self.state = np.zeros((n, 7))
+        self.state[:, 1] = np.radians(np.linspace(-15, 15, n))
+        self.delta, self.cmd, self.force = np.zeros(n), np.zeros(n), np.zeros(n)
+        self.vbar = np.linspace(0.5, 3.0, n)
+        self.fbar = np.array([env.params.tow_force(v) for v in self.vbar])
+        self.cost, self.hits = np.zeros(n), np.zeros(n)
+
+    def reset(self, seed=None):
+        return None
+
+    def step(self, actions):
+        self.cmd[:] = actions[:, 0] * self.env.fin_max
+        self.force[:] = actions[:, 1] * self.env.force_max
+        self.dynamics.step_batch(
+            self.state, self.delta, self.vbar, self.fbar, self.cmd, self.force, self.env._kernel_params,
+            self.env._mass, self.env.dt, self.env.n_substeps, self.env.q_diag, self.env.r_diag, self.cost, self.hits,
+        )  # fmt: skip
+
+    def close(self):
+        pass
+
+
 def make(config: str, n: int):
+    if config == "physics kernel only":
+        return PhysicsOnly(n)
     if config == "batched":
         return gym.make_vec("TowFish-v0", num_envs=n, vectorization_mode="vector_entry_point")
     if config == "batched, 2 threads":
@@ -104,6 +139,9 @@ def plot(rows: list[dict], configs: list[str], path: Path, title: str) -> None:
             x, y = zip(*pts, strict=True)
             ax.plot(x, y, marker="o", label=config)
     ax.axhline(1e6, color="grey", ls=":", lw=1)
+    for line in ax.get_lines():
+        if line.get_label() == "physics kernel only":
+            line.set(color="black", ls="--", marker="")
     ax.text(1.1, 1.1e6, "10⁶ steps/s goal", color="grey", fontsize=8)
     ax.set_xscale("log", base=2)
     ax.set_yscale("log")
@@ -126,7 +164,7 @@ def main() -> int:
     parser.add_argument(
         "--configs",
         nargs="+",
-        default=["batched", "batched, 2 threads", "SyncVectorEnv", "AsyncVectorEnv, 2 workers"],
+        default=["physics kernel only", "batched", "batched, 2 threads", "SyncVectorEnv", "AsyncVectorEnv, 2 workers"],
     )
     args = parser.parse_args()
     RESULTS.mkdir(parents=True, exist_ok=True)
