@@ -597,6 +597,44 @@ def comparison_md(rows: list[dict], goals: dict[float, float] | None = None) -> 
     return text
 
 
+def _sig(x: float) -> str:
+    """A format with about three significant digits and no exponent."""
+    x = abs(x)
+    return "{:,.0f}" if x >= 100 else "{:.1f}" if x >= 10 else "{:.2f}" if x >= 0.1 else "{:.3f}"
+
+
+def headline_md(ev: Evaluation, scenario_ids: Sequence[str] | None = None) -> str:
+    """Compact J table: one row per policy, one column per (speed, scenario); mean ± 95 % CI.
+
+    Default columns: the settling scenarios with default limits and the goal scenarios.
+    """
+    by_key = {(r["speed"], r["scenario"], r["policy"]): r for r in ev.summary}
+    default = [
+        t["id"]
+        for t in ev.suite.templates
+        if t["id"] in ev.suite.goal_scenarios or (t["settling"] and "learned" in t["controllers"])
+    ]
+    ids = list(scenario_ids or default)
+    cols = [(v, sid) for v in ev.speeds for sid in ids if any(k[:2] == (v, sid) for k in by_key)]
+    lines = [
+        "| policy | " + " | ".join(f"{sid} @ {v:g} m/s" for v, sid in cols) + " |",
+        "|---|" + "---:|" * len(cols),
+    ]
+    for e in ev.entries:
+        cells = []
+        for v, sid in cols:
+            r = by_key.get((v, sid, e.label))
+            if r is None:
+                cells.append("")
+                continue
+            text = _fmt(r["J"], r["J_ci95"], _sig(r["J"]))
+            if r["failures"]:
+                text += f" ({r['failures']}/{r['n']} failed)"
+            cells.append(text)
+        lines.append(f"| `{e.label}` | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 # ----------------------------------------------------------------------------------------------
 # Driver
 # ----------------------------------------------------------------------------------------------
@@ -708,6 +746,8 @@ def write_outputs(ev: Evaluation, out: Path, command: str, plots: bool = True) -
         ep_rows += [{"speed": speed, "scenario": sid, "policy": label, **e} for e in eps]
     _write_csv(out / "episodes.csv", ep_rows)
     written.append(out / "episodes.csv")
+    (out / "headline.md").write_text(headline_md(ev))
+    written.append(out / "headline.md")
     if ev.comparison:
         (out / "comparison.md").write_text("# Paired comparison, learned / LQR\n\n" + comparison_md(ev.comparison))
         _write_csv(out / "comparison.csv", ev.comparison)

@@ -104,6 +104,8 @@ def test_lqr_evaluation_is_deterministic_and_matches_a_plain_loop(tmp_path):
     assert f"{np.mean(costs):.2f}" in table
     assert (tmp_path / "table_0.5ms.csv").read_text().startswith("speed,scenario,policy,n,J,J_ci95")
     assert tmp_path / "summary.md" in written
+    headline = (tmp_path / "headline.md").read_text()
+    assert "kicks @ 0.5 m/s" in headline and f"`{DEFAULT_LQR}`" in headline
 
 
 class _SingleObsOnly:
