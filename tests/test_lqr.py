@@ -17,14 +17,14 @@ from towfish_env import dynamics, lqr
 from towfish_env.lqr import LQRPolicy
 from towfish_env.parameters import ActuatorLimits, TowFishParams
 from towfish_env.simulate import linear_state_feedback, simulate
-from towfish_env.towfish import DEFAULT_Q, DEFAULT_R
 
 PARAMS = TowFishParams()
 
 
 def test_paper_weights_are_the_env_reward_weights():
-    assert lqr.PAPER_Q == DEFAULT_Q
-    assert lqr.PAPER_R == DEFAULT_R
+    env = gym.make("TowFish-v0").unwrapped
+    np.testing.assert_array_equal(env.q_diag, lqr.PAPER_Q)
+    np.testing.assert_array_equal(env.r_diag, lqr.PAPER_R)
 
 
 def test_lqr_module_imports_no_gymnasium_or_sb3():

@@ -32,10 +32,8 @@ from numba.extending import register_jitable
 from numba.np.random._constants import fi_double, ki_double, wi_double, ziggurat_nor_inv_r, ziggurat_nor_r
 
 from towfish_env import dynamics
-from towfish_env.parameters import SPEED_RANGE
+from towfish_env.parameters import SPEED_HALF, SPEED_MID
 
-SPEED_MID = 0.5 * (SPEED_RANGE[0] + SPEED_RANGE[1])
-SPEED_HALF = 0.5 * (SPEED_RANGE[1] - SPEED_RANGE[0])
 DEG2RAD = math.pi / 180.0  # the constant of CPython's math.radians
 RAD2DEG = 180.0 / math.pi  # and of math.degrees
 N_OBS = 9

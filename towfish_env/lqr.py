@@ -42,17 +42,22 @@ import numpy as np
 import scipy.linalg
 
 from towfish_env import dynamics
-from towfish_env.parameters import SPEED_RANGE, ActuatorLimits, TowFishParams, _check_range
+from towfish_env.parameters import (
+    PAPER_Q,
+    PAPER_R,
+    SPEED_HALF,
+    SPEED_MID,
+    SPEED_RANGE,
+    ActuatorLimits,
+    TowFishParams,
+    _check_range,
+)
 
 try:
     from threadpoolctl import threadpool_limits
 except ImportError:  # only a speed-up
     threadpool_limits = None
 
-PAPER_Q = (1000.0, 1000.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-"""Diagonal of the paper's state weight Q (nondimensional state): depth and pitch only."""
-PAPER_R = (100.0, 1.0)
-"""Diagonal of the paper's input weight R (nondimensional δS, u_m̄)."""
 ACTUATOR_INPUTS = {"fins": (0,), "mass": (1,), "both": (0, 1)}
 """Columns of u = [δS, u_m̄] each actuator set uses."""
 VARIANTS = ("clipped", "lowgain")
@@ -63,8 +68,6 @@ DEFAULT_SPEED_GRID = tuple(float(v) for v in np.round(np.linspace(SPEED_RANGE[0]
 """Gain-schedule grid: 0.5 … 3 m/s every 0.1 m/s."""
 LOWGAIN_SPEED_GRID = tuple(float(v) for v in np.round(np.linspace(SPEED_RANGE[0], SPEED_RANGE[1], 11), 10))
 """Coarser grid (every 0.25 m/s) for the lowgain design, whose penalty search costs ~0.1 s a speed."""
-SPEED_MID = 0.5 * (SPEED_RANGE[0] + SPEED_RANGE[1])
-SPEED_HALF = 0.5 * (SPEED_RANGE[1] - SPEED_RANGE[0])
 
 
 class RiccatiError(RuntimeError):

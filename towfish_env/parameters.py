@@ -19,6 +19,13 @@ import numpy as np
 
 SPEED_RANGE = (0.5, 3.0)
 """Documented range of nominal tow speeds V̄ (m/s): sampling mode to search mode."""
+SPEED_MID = 0.5 * (SPEED_RANGE[0] + SPEED_RANGE[1])
+SPEED_HALF = 0.5 * (SPEED_RANGE[1] - SPEED_RANGE[0])
+"""The observation carries the speed as (V̄ − SPEED_MID) / SPEED_HALF ∈ [−1, 1]."""
+PAPER_Q = (1000.0, 1000.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+"""Diagonal of the paper's state weight Q in cost (3), nondimensional state: depth and pitch only."""
+PAPER_R = (100.0, 1.0)
+"""Diagonal of the paper's input weight R in cost (3), nondimensional (δS, u_m̄)."""
 
 
 def _check_range(name: str, value: float, low: float, high: float, *, open_low: bool = False) -> None:

@@ -27,13 +27,19 @@ from towfish_env.env_kernel import (
     C_THETA_DEG,
     C_U_MBAR,
 )
-from towfish_env.parameters import SPEED_RANGE, ActuatorLimits, Disturbances, TowFishParams, _check_range
+from towfish_env.parameters import (
+    PAPER_Q,
+    PAPER_R,
+    SPEED_HALF,
+    SPEED_MID,
+    SPEED_RANGE,
+    ActuatorLimits,
+    Disturbances,
+    TowFishParams,
+    _check_range,
+)
 
 ACTUATOR_SETS = ("fins", "mass", "both")
-DEFAULT_Q = (1000.0, 1000.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-DEFAULT_R = (100.0, 1.0)
-SPEED_MID = 0.5 * (SPEED_RANGE[0] + SPEED_RANGE[1])
-SPEED_HALF = 0.5 * (SPEED_RANGE[1] - SPEED_RANGE[0])
 _VELOCITY_BOUND = 50.0  # nondimensional rates beyond this are a numerical blow-up, not a fish
 # Attributes the compiled step reads through TowFishEnv._cfg (re-packed when reassigned).
 _KERNEL_INPUTS = frozenset(
@@ -183,8 +189,8 @@ class TowFishEnv(gym.Env):
         disturbances: Disturbances | dict | None = None,
         dt: float = 0.1,
         n_substeps: int = 5,
-        q_diag: tuple[float, ...] = DEFAULT_Q,
-        r_diag: tuple[float, ...] = DEFAULT_R,
+        q_diag: tuple[float, ...] = PAPER_Q,
+        r_diag: tuple[float, ...] = PAPER_R,
         initial_pitch_deg: float = 15.0,
         pitch_fail_deg: float = 60.0,
         depth_fail: float = 10.0,
