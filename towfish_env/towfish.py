@@ -235,16 +235,14 @@ class TowFishEnv(gym.Env):
         self._uses_mass = actuators in ("mass", "both")
         self._kernel_params = dynamics.pack_parameters(self.params, self.limits)
         self._mass = self.params.mass
-        self._length = self.params.length
 
         n_act = 2 if actuators == "both" else 1
         self.action_space = spaces.Box(-1.0, 1.0, shape=(n_act,), dtype=np.float32)
         high = np.array(
-            [depth_fail / self._length, self.pitch_fail] + [_VELOCITY_BOUND] * 3 + [0.5, _VELOCITY_BOUND, 1.0, 1.0],
+            [depth_fail / self.params.length, self.pitch_fail, *[_VELOCITY_BOUND] * 3, 0.5, _VELOCITY_BOUND, 1.0, 1.0],
             dtype=np.float32,
         )
         self.observation_space = spaces.Box(-high, high, dtype=np.float32)
-        self._obs_high = high.astype(float)
 
         # One row of the env kernel's work array (see env_kernel): a step is one compiled call
         # with four arguments; the named one-element buffers below are views into that row.
@@ -253,7 +251,6 @@ class TowFishEnv(gym.Env):
         self._row = self._work[0]
         self._obs = np.zeros((1, env_kernel.N_OBS), dtype=np.float32)
         self._obs_row = self._obs[0]
-        self._last_obs = self._obs_row
         self._row_index = np.zeros(1, dtype=np.int64)
         self._state = self._work[:, : dynamics.N_STATE]
         self._delta = self._work[:, env_kernel.C_DELTA]
@@ -263,7 +260,6 @@ class TowFishEnv(gym.Env):
         self._u_mbar = self._work[:, env_kernel.C_U_MBAR]
         self._cost = self._work[:, env_kernel.C_COST]
         self._hits = self._work[:, env_kernel.C_HIT]
-        self._obs_scale = np.ones(7)
         self.speed = self.speed_range[0]
         self._fig = None
 
@@ -304,16 +300,7 @@ class TowFishEnv(gym.Env):
         self.speed = speed
         self._vbar[0] = speed
         self._fbar[0] = self.params.tow_force(speed)
-        self._obs_scale = dynamics.state_scale(self.params, speed)
-        self._speed_obs = (speed - SPEED_MID) / SPEED_HALF
-        self._work[0, env_kernel.C_SPEED_OBS] = self._speed_obs
-
-    def _observation(self) -> np.ndarray:
-        obs = np.empty(9, dtype=np.float32)
-        obs[:7] = self._state[0] * self._obs_scale
-        obs[7] = self._delta[0] / self.fin_max
-        obs[8] = self._speed_obs
-        return obs
+        self._work[0, env_kernel.C_SPEED_OBS] = (speed - SPEED_MID) / SPEED_HALF
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
