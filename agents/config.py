@@ -51,6 +51,7 @@ __all__ = [
     "NormalizeConfig",
     "PPOConfig",
     "PolicyKwargs",
+    "ResidualConfig",
     "SACConfig",
     "TrainConfig",
     "load_config",
@@ -174,6 +175,30 @@ class NormalizeConfig(_Strict):
     clip_reward: Annotated[Real, Field(gt=0.0)] = 10.0
 
 
+class ResidualConfig(_Strict):
+    """``residual:``: learn a correction on top of a fixed controller (residual policy learning).
+
+    The env receives ``clip(a_base(obs) + scale * a_rl, -1, 1)``, where ``a_base`` is the
+    controller's action on the raw observation and ``a_rl`` in [-1, 1] the agent's; observations
+    and rewards are unchanged. ``residual: true`` means the defaults below.
+    """
+
+    controller: Literal["lqr"] = "lqr"
+    variant: str | None = Field(default=None, description="LQRPolicy variant; null = its default variant")
+    scale: Annotated[Real, Field(gt=0.0, le=2.0)] = 0.3
+
+    @field_validator("variant")
+    @classmethod
+    def _known_variant(cls, value: str | None) -> str | None:
+        if value is None:
+            return value
+        from towfish_env.lqr import VARIANTS  # lazily: python-control costs seconds to import
+
+        if value not in VARIANTS:
+            raise ValueError(f"must be one of {list(VARIANTS)} (LQRPolicy variants), got {value!r}")
+        return value
+
+
 # ---------------------------------------------------------------------------------------------
 _PHYSICAL_CLASSES = (TowFishParams, ActuatorLimits, Disturbances)
 _PHYSICAL_FIELDS = {f.name: (cls, f) for cls in _PHYSICAL_CLASSES for f in dataclasses.fields(cls)}
@@ -268,6 +293,7 @@ class TrainConfig(_Strict):
     use_sde: bool = False
     sde_sample_freq: Annotated[Count, Field(ge=-1)] = -1
     env: EnvConfig = Field(default_factory=EnvConfig)
+    residual: ResidualConfig | None = None
     # Evaluation and checkpoints, in total env steps (divided by n_envs for the callbacks).
     eval_freq: Annotated[Count, Field(ge=1)] = 10_000
     n_eval_episodes: Annotated[Count, Field(ge=1, le=1000)] = 5
@@ -279,7 +305,7 @@ class TrainConfig(_Strict):
     ALGO_KEYS: ClassVar[tuple[str, ...]] = ()
     """Keys passed to the SB3 algorithm constructor (besides policy, policy_kwargs, seed, device)."""
 
-    @field_validator("normalize", mode="before")
+    @field_validator("normalize", "residual", mode="before")
     @classmethod
     def _normalize_forms(cls, value: Any) -> Any:
         value = _parse_zoo_string(value) if isinstance(value, str) else value

@@ -6,6 +6,9 @@
 A run folder (``towfish train``) or a shipped agent folder (``agents/pretrained/<name>/``: only
 ``config.yaml``, a model zip and its VecNormalize pickle) both work. The frozen VecNormalize
 observation statistics are applied here, so no training env is needed.
+
+A run trained with a ``residual:`` section (:mod:`agents.residual`) is replayed as in training:
+``predict`` returns ``clip(a_lqr(obs) + scale * a_rl, -1, 1)`` with the same LQR design.
 """
 
 from __future__ import annotations
@@ -28,9 +31,11 @@ _MODEL_FILES = {
 class TrainedPolicy:
     """A trained SB3 agent with its frozen observation normalization.
 
-    Attributes: ``name`` (the run folder's name), ``algo`` (``"ppo"``/``"sac"``), ``env_kwargs``
-    (for ``gym.make("TowFish-v0", **env_kwargs)``), ``actuators``, ``config`` (the resolved
-    training config), ``model`` (the SB3 model) and ``model_path``.
+    Attributes: ``name`` (the run folder's name; ``"<algo>+lqr:<folder>"`` for a residual
+    agent), ``algo`` (``"ppo"``/``"sac"``), ``env_kwargs`` (for ``gym.make("TowFish-v0",
+    **env_kwargs)``), ``actuators``, ``config`` (the resolved training config), ``model`` (the SB3
+    model), ``model_path``, and for a residual agent ``base`` (the fixed controller whose action
+    the network corrects) and ``residual_scale`` (both None otherwise).
     """
 
     def __init__(
@@ -43,7 +48,11 @@ class TrainedPolicy:
         obs_var: np.ndarray | None = None,
         clip_obs: float = 10.0,
         epsilon: float = 1e-8,
+        base: Any = None,
+        residual_scale: float | None = None,
     ) -> None:
+        if (base is None) != (residual_scale is None):
+            raise ValueError("a residual policy needs both base and residual_scale")
         self.model = model
         self.config = config
         self.name = name
@@ -56,6 +65,8 @@ class TrainedPolicy:
         self._mean = None if obs_mean is None else np.asarray(obs_mean, dtype=np.float64)
         self._std = None if obs_var is None else np.sqrt(np.asarray(obs_var, dtype=np.float64) + epsilon)
         self._clip = float(clip_obs)
+        self.base = base
+        self.residual_scale = residual_scale
 
     def normalize_obs(self, obs: np.ndarray) -> np.ndarray:
         """The observation as the network saw it in training (VecNormalize, frozen)."""
@@ -76,6 +87,10 @@ class TrainedPolicy:
         if obs.shape[-1:] != (9,) or obs.ndim not in (1, 2):
             raise ValueError(f"obs must have shape (9,) or (n, 9) (raw TowFish-v0 observation), got {obs.shape}")
         action, _ = self.model.predict(self.normalize_obs(obs), deterministic=deterministic)
+        if self.base is not None:  # the env action of agents.residual.ResidualVecEnv
+            from agents.residual import residual_action
+
+            return residual_action(self.base.predict(obs)[0], action, self.residual_scale), None
         return np.asarray(action, dtype=np.float32), None
 
     def __repr__(self) -> str:
@@ -137,4 +152,16 @@ def load_trained(run_dir: str | Path, which: Literal["best", "final"] = "best") 
     # across Python/SB3 versions (rl-zoo's enjoy.py does the same).
     custom = {"learning_rate": 0.0, "lr_schedule": lambda _: 0.0, "clip_range": lambda _: 0.0}
     model = algo.load(model_path, device="cpu", custom_objects=custom)
-    return TrainedPolicy(model, config, run_dir.name, model_path, *stats)
+    residual = config.get("residual")
+    if not residual:
+        return TrainedPolicy(model, config, run_dir.name, model_path, *stats)
+    from agents.config import ResidualConfig
+    from agents.residual import base_controller
+
+    residual = ResidualConfig.model_validate({} if residual is True else residual)
+    env_kwargs = dict(config.get("env") or {})
+    if isinstance(env_kwargs.get("speed"), list):
+        env_kwargs["speed"] = tuple(env_kwargs["speed"])
+    base = base_controller(env_kwargs, residual.controller, residual.variant)
+    name = f"{config['algo']}+{residual.controller}:{run_dir.name}"
+    return TrainedPolicy(model, config, name, model_path, *stats, base=base, residual_scale=residual.scale)

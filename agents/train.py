@@ -41,11 +41,13 @@ def make_train_env(cfg: TrainConfig, seed: int, monitor_dir: str | None = None, 
 
     Env ``i`` is seeded ``seed + i``. This is the one place the vectorization is chosen: a
     natively batched TowFish VecEnv can replace ``make_vec_env`` here without touching the rest.
+    With a ``residual`` section the env takes LQR + residual actions (:mod:`agents.residual`).
     """
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     import towfish_env  # noqa: F401  (registers TowFish-v0)
+    from agents.residual import wrap_residual
 
     if cfg.n_envs > 1:  # natively batched: one compiled call steps all envs (issue 6)
         from agents.vec_env import TowFishSB3VecEnv
@@ -58,10 +60,10 @@ def make_train_env(cfg: TrainConfig, seed: int, monitor_dir: str | None = None, 
             **cfg.env_kwargs(),
         )
         venv.seed(seed)
-        return venv
+        return wrap_residual(venv, cfg.residual, cfg.env_kwargs())
     # DummyVecEnv: the env step is a few microseconds of compiled code, far below the cost of
     # inter-process communication, and the machine has only 2 cores.
-    return make_vec_env(
+    venv = make_vec_env(
         "TowFish-v0",
         n_envs=cfg.n_envs,
         seed=seed,
@@ -70,6 +72,7 @@ def make_train_env(cfg: TrainConfig, seed: int, monitor_dir: str | None = None, 
         monitor_kwargs={"override_existing": not append_monitor},
         vec_env_cls=DummyVecEnv,
     )
+    return wrap_residual(venv, cfg.residual, cfg.env_kwargs())
 
 
 def normalize_env(venv, cfg: TrainConfig, *, training: bool = True):
@@ -95,9 +98,10 @@ def make_eval_env(cfg: TrainConfig):
     from stable_baselines3.common.env_util import make_vec_env
 
     import towfish_env  # noqa: F401
+    from agents.residual import wrap_residual
 
     venv = make_vec_env("TowFish-v0", n_envs=1, seed=cfg.eval_seed, env_kwargs=cfg.env_kwargs())
-    return normalize_env(venv, cfg, training=False)
+    return normalize_env(wrap_residual(venv, cfg.residual, cfg.env_kwargs()), cfg, training=False)
 
 
 # ---------------------------------------------------------------------------------------------
