@@ -82,12 +82,15 @@ def plot_costs(ev: Evaluation, path: Path, scenario_ids: tuple[str, ...]) -> Pat
 
 
 def write_plots(ev: Evaluation, out: Path) -> list[Path]:
-    """Histories of the 15° case and of the first impulse episode per speed, and the J box plot."""
+    """Histories of the 15° case and of the first impulse episode per speed (controllers only, no
+    passive baseline), and the J box plot (everything)."""
     out.mkdir(parents=True, exist_ok=True)
     written = []
     by_scenario: dict[tuple[float, str], list[EpisodeBatch]] = {}
-    for (speed, sid, _), batch in ev.batches.items():
-        by_scenario.setdefault((speed, sid), []).append(batch)
+    baselines = {e.label for e in ev.entries if e.kind == "baseline"}  # the passive fish would dwarf the rest
+    for (speed, sid, label), batch in ev.batches.items():
+        if label not in baselines:
+            by_scenario.setdefault((speed, sid), []).append(batch)
     for (speed, sid), batches in by_scenario.items():
         first = batches[0].scenario
         if not (first.settling or sid in ev.suite.goal_scenarios[:1]):
