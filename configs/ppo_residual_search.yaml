@@ -2,7 +2,8 @@
 # The env gets clip(a_lqr + 0.3 * a_rl, -1, 1) (agents/residual.py; reward unchanged = -J
 # integrand). Recipe of ppo_search.yaml (gamma 0.98) with a residual that starts at ~0: ortho_init (SB3's
 # 0.01 gain on the action head -> mean residual ~0) and a small gSDE exploration (log_std -3),
-# so the first rollouts are the LQR's and the critic learns the LQR's value before the policy moves.
+# so the first rollouts are the LQR's; learning rate lin_3e-4 (plain PPO: lin_1e-3) so the policy
+# moves only a little from the LQR per update.
 algo: ppo
 seed: 0
 n_timesteps: !!float 2e6
