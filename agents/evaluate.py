@@ -781,8 +781,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--policy",
         action="append",
         metavar="SPEC",
-        help="repeatable: lqr | lqr:<fins|mass|both>[:<variant>] | pretrained:<name> | RUN_DIR[@best|@final] "
-        "| RUN_DIR/best_model.zip (default: lqr)",
+        help="repeatable: lqr | lqr:<fins|mass|both>[:<variant>] | passive[:<actuators>] | pretrained:<name> "
+        "| RUN_DIR[@best|@final] | RUN_DIR/best_model.zip (default: lqr). "
+        f"Shipped: {', '.join(available_pretrained())}",
     )
     parser.add_argument(
         "--speed",
