@@ -109,7 +109,7 @@ def _mean_return(policy, cfg, n_episodes: int) -> float:
 
 
 def _lqr_return(cfg, n_episodes: int) -> float | None:
-    """The (clipped) LQR on the same episodes, or None while ``towfish_env/lqr.py`` does not exist."""
+    """The default LQR (saturation-aware `lowgain`) on the same episodes, or None without towfish_env.lqr."""
     try:
         from towfish_env.lqr import LQRPolicy
     except ImportError:
@@ -164,7 +164,8 @@ def wall_times(args: argparse.Namespace) -> None:
         "Returns are −J on the run's fixed evaluation episodes (`eval_seed`, `n_eval_episodes`; random "
         "initial pitch in ±15°, pitch kicks on): *final eval* is the last EvalCallback evaluation, *best eval* "
         "the best one (`best_model.zip`), *best model re-run* re-plays those episodes through "
-        "`agents.policies.load_trained`, *LQR* is `towfish_env.lqr.LQRPolicy` (clipped) on the same episodes. "
+        "`agents.policies.load_trained`, *LQR* is `towfish_env.lqr.LQRPolicy` (default variant, `lowgain`) "
+        "on the same episodes. "
         "Higher (closer to 0) is better.",
         "",
         "| run | algo | speed (m/s) | timesteps | wall time (min) | steps/s | final eval | best eval (at step) "
