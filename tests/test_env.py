@@ -232,8 +232,10 @@ def test_wrong_action_shape_is_rejected():
     ],
 )
 def test_invalid_arguments_name_the_field_and_range(kwargs, message):
-    with pytest.raises(ValueError, match=message):
-        gym.make("TowFish-v0", **kwargs)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # gymnasium's own render_mode warning comes first
+        with pytest.raises(ValueError, match=message):
+            gym.make("TowFish-v0", **kwargs)
 
 
 def test_unknown_keyword_lists_allowed_fields():
