@@ -191,6 +191,17 @@ def _finish_row(work, e, obs, prev, tmp, cfg):
 
 
 @register_jitable
+def _first_nonfinite_action(actions, stepping, n_act):
+    """The first stepping row whose action has a NaN or inf, or −1."""
+    for e in range(stepping.shape[0]):
+        if stepping[e]:
+            for j in range(n_act):
+                if not math.isfinite(actions[e * n_act + j]):
+                    return e
+    return -1
+
+
+@register_jitable
 def _advance(work, obs, actions, cfg, stepping):
     """One control period for the rows where ``stepping``; kicks must be in C_KICKS/C_JUMP.
 
@@ -198,11 +209,9 @@ def _advance(work, obs, actions, cfg, stepping):
     """
     n = work.shape[0]
     n_act = int(cfg[K_NACT])
-    for e in range(n):
-        if stepping[e]:
-            for j in range(n_act):
-                if not math.isfinite(actions[e * n_act + j]):
-                    return e
+    bad = _first_nonfinite_action(actions, stepping, n_act)
+    if bad >= 0:
+        return bad
     uses_fins = cfg[K_USES_FINS] != 0.0
     uses_mass = cfg[K_USES_MASS] != 0.0
     prev = np.empty((n, dynamics.N_STATE + 1))
@@ -447,12 +456,9 @@ def pairwise_sum(a):
 def _draw_and_advance(work, obs, actions, cfg, raw, cursor, stepping, status, zk, zwf):
     """Body of :func:`step_vector` on a block of rows (the parallel version runs one per thread)."""
     n = work.shape[0]
-    n_act = int(cfg[K_NACT])
-    for e in range(n):
-        if stepping[e]:
-            for j in range(n_act):
-                if not math.isfinite(actions[e * n_act + j]):
-                    return -(e + 1)
+    bad = _first_nonfinite_action(actions, stepping, int(cfg[K_NACT]))
+    if bad >= 0:
+        return -(bad + 1)
     kicks_on = cfg[K_KICK_ON] != 0.0
     lam = cfg[K_KICK_LAM]
     enlam = cfg[K_KICK_ENLAM]
