@@ -30,8 +30,6 @@ from towfish_env.env_kernel import (
 from towfish_env.parameters import (
     PAPER_Q,
     PAPER_R,
-    SPEED_HALF,
-    SPEED_MID,
     SPEED_RANGE,
     ActuatorLimits,
     Disturbances,
@@ -296,12 +294,6 @@ class TowFishEnv(gym.Env):
         self.__dict__["_kick_lam"] = self.disturbances.kick_rate * self.dt
         self.__dict__["_action_shape"] = self.action_space.shape
 
-    def _set_speed(self, speed: float) -> None:
-        self.speed = speed
-        self._vbar[0] = speed
-        self._fbar[0] = self.params.tow_force(speed)
-        self._work[0, env_kernel.C_SPEED_OBS] = (speed - SPEED_MID) / SPEED_HALF
-
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
         options = dict(options or {})
@@ -334,7 +326,7 @@ class TowFishEnv(gym.Env):
         # The kernel clears the whole row (fin at 0, no command, no force, no cost), then observes.
         fbar = np.array([self.params.tow_force(v)])
         env_kernel.reset_rows(self._work, self._obs, self._cfg, self._row_index, np.array([v]), fbar, x0)
-        self._set_speed(v)
+        self.speed = v
         if not self.observation_space.contains(self._obs_row):
             raise ValueError(
                 f"options['state'] {self._state[0].tolist()} is outside the safe envelope "
