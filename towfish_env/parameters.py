@@ -15,8 +15,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 
-import numpy as np
-
 SPEED_RANGE = (0.5, 3.0)
 """Documented range of nominal tow speeds V̄ (m/s): sampling mode to search mode."""
 SPEED_MID = 0.5 * (SPEED_RANGE[0] + SPEED_RANGE[1])
@@ -245,12 +243,6 @@ class TowFishParams:
     def as_dict(self) -> dict[str, float | bool | int]:
         """The constructor fields, for logging and configs."""
         return {f.name: getattr(self, f.name) for f in fields(self)}
-
-    def kernel_array(self, limits: ActuatorLimits | None = None) -> np.ndarray:
-        """Pack parameters (and rail/fin limits) into the float64 vector the kernels read."""
-        from towfish_env import dynamics
-
-        return dynamics.pack_parameters(self, limits)
 
 
 @dataclass(frozen=True)
