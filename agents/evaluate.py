@@ -121,6 +121,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--optimum-cache", type=Path, help="J* cache of `towfish optimum`: also write optimum.md (J / J* per policy)"
     )
+    parser.add_argument(
+        "--reference",
+        action="append",
+        metavar="SPEC",
+        help="repeatable: compare every other policy against this one (added if missing), e.g. mpc on "
+        "impulse scenarios; default: learned policies against the LQRs",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar, no tables on stdout")
 
 
@@ -141,6 +148,7 @@ def run(args: argparse.Namespace) -> int:
             scenarios=args.scenario,
             progress=not args.quiet,
             off_distribution=args.off_distribution,
+            references=args.reference,
         )
     except (ValueError, FileNotFoundError) as exc:
         print(f"towfish evaluate: error: {exc}", file=sys.stderr)
@@ -148,9 +156,11 @@ def run(args: argparse.Namespace) -> int:
     command = _command(args)
     written = write_outputs(ev, Path(args.out), command, plots=not args.no_plots)
     if args.optimum_cache is not None:
-        from towfish_agents.optimum_cli import j_star_md, j_star_rows, load_cache
+        from towfish_agents.optimum_cli import j_star_md, j_star_pivot_md, j_star_rows, load_cache
 
-        table = j_star_md(j_star_rows(ev, load_cache(args.optimum_cache)))
+        j_rows = j_star_rows(ev, load_cache(args.optimum_cache))
+        table = j_star_pivot_md(j_rows) + "\nPer scenario, paired CI where a scenario has several episodes:\n\n"
+        table += j_star_md(j_rows)
         (Path(args.out) / "optimum.md").write_text(f"Command: `{command}`\n\n{table}")
         written.append(Path(args.out) / "optimum.md")
         if not args.quiet:
@@ -180,6 +190,10 @@ def _command(args: argparse.Namespace) -> str:
         parts.append(f"--episodes {args.episodes}")
     if args.off_distribution:
         parts.append("--off-distribution")
+    for r in args.reference or []:
+        parts.append(f"--reference {shlex.quote(r)}")
+    if args.optimum_cache is not None:
+        parts.append(f"--optimum-cache {shlex.quote(str(args.optimum_cache))}")
     parts.append(f"--out {shlex.quote(str(args.out))}")
     return " ".join(parts)
 

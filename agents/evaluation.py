@@ -27,9 +27,16 @@ class Evaluation:
     skipped: list[str]
 
 
-def reference_pairs(entries: Sequence[Entry]) -> list[tuple[str, str]]:
-    """(learned, LQR) label pairs of the paired comparison: every learned policy against every
-    LQR on its actuator set."""
+def reference_pairs(entries: Sequence[Entry], references: Sequence[Entry] | None = None) -> list[tuple[str, str]]:
+    """(policy, reference) label pairs of the paired comparison.
+
+    By default every learned policy against every LQR (or MPC) on its actuator set; with
+    ``references``, every other policy on a reference's actuator set against that reference.
+    """
+    if references:
+        return [
+            (e.label, ref.label) for ref in references for e in entries if e is not ref and e.actuators == ref.actuators
+        ]
     return [
         (learned.label, ref.label)
         for learned in entries
@@ -48,6 +55,7 @@ def evaluate(
     progress: bool = True,
     auto_reference: bool = True,
     off_distribution: bool = False,
+    references: Sequence[str] | None = None,
 ) -> Evaluation:
     """Evaluate every policy of ``specs`` (CLI specs or ready :class:`Entry` objects) on the
     suite's scenarios at ``speeds``.
@@ -55,12 +63,21 @@ def evaluate(
     For each learned policy without an LQR of the same actuator set in ``specs``, the default
     LQR on that set is added (``auto_reference``) so the paired comparison always has a reference.
     A learned policy only runs at speeds inside its training range unless ``off_distribution``.
+    ``references``: specs (added if missing) every other policy is compared against instead,
+    e.g. ``["mpc"]`` on the impulse scenarios, where the MPC is the causal reference.
     """
     suite = load_suite(suite) if isinstance(suite, str) else suite
     speeds = [suite.check_speed(v) for v in speeds]
     if not specs:
         raise ValueError("give at least one --policy")
     entries = [s if isinstance(s, Entry) else make_entry(s) for s in specs]
+    ref_entries = []
+    for ref in references or ():
+        match = next((e for e in entries if e.spec == ref), None)
+        if match is None:
+            match = make_entry(ref)
+            entries.append(match)
+        ref_entries.append(match)
     if auto_reference:
         for learned in [e for e in entries if e.kind == "learned"]:
             if not any(e.kind == "lqr" and e.actuators == learned.actuators for e in entries):
@@ -101,7 +118,7 @@ def evaluate(
     settling_ids = {t["id"] for t in suite.templates if t["settling"]}
     for r in summary:
         r["scenario_settling"] = r["scenario"] in settling_ids
-    comparison = paired_comparison(results, reference_pairs(entries), suite.goal_scenarios)
+    comparison = paired_comparison(results, reference_pairs(entries, ref_entries), suite.goal_scenarios)
     return Evaluation(suite, entries, speeds, batches, results, summary, comparison, skipped)
 
 

@@ -232,6 +232,32 @@ def j_star_rows(ev, cache: dict[str, Any]) -> list[dict[str, Any]]:
     return rows
 
 
+def j_star_pivot_md(rows: list[dict[str, Any]]) -> str:
+    """J / J* side by side: per speed, one row per scenario and one column per policy, then the
+    geometric mean and the worst ratio over the scenarios a policy ran."""
+    out = []
+    for speed in sorted({r["speed"] for r in rows}):
+        at = [r for r in rows if r["speed"] == speed]
+        policies = list(dict.fromkeys(r["policy"] for r in at))
+        scenarios = list(dict.fromkeys(r["scenario"] for r in at))
+        cell = {(r["scenario"], r["policy"]): r["ratio"] for r in at}
+        j_star = {r["scenario"]: r["J_star"] for r in at}
+        out += [f"**{speed:g} m/s**, J / J*", ""]
+        out.append("| scenario | J* | " + " | ".join(f"`{p}`" for p in policies) + " |")
+        out.append("|---|---:|" + "---:|" * len(policies))
+        for sid in scenarios:
+            vals = [f"{cell[(sid, p)]:.3f}" if (sid, p) in cell else "–" for p in policies]
+            out.append(f"| {sid} | {j_star[sid]:.4g} | " + " | ".join(vals) + " |")
+        for name, agg in (("geometric mean", lambda v: float(np.exp(np.mean(np.log(v))))), ("worst", max)):
+            vals = []
+            for p in policies:
+                v = [cell[(sid, p)] for sid in scenarios if (sid, p) in cell]
+                vals.append(f"**{agg(v):.3f}**" if v else "–")
+            out.append(f"| {name} | | " + " | ".join(vals) + " |")
+        out.append("")
+    return "\n".join(out)
+
+
 def j_star_md(rows: list[dict[str, Any]]) -> str:
     """Markdown table of :func:`j_star_rows`."""
     lines = [

@@ -41,7 +41,8 @@ def speed_table_md(rows: list[dict], speed: float, settling_note: bool = True) -
 def comparison_md(rows: list[dict]) -> str:
     """Markdown table of the paired ratios."""
     lines = [
-        "| speed (m/s) | scenario | learned | LQR | n | J learned | J LQR | ratio | 95 % CI | learned better in |",
+        "| speed (m/s) | scenario | policy | reference | n | J policy | J reference | ratio | 95 % CI "
+        "| policy better in |",
         "|---:|---|---|---|---:|---:|---:|---:|---|---:|",
     ]
     for r in rows:
@@ -55,9 +56,9 @@ def comparison_md(rows: list[dict]) -> str:
         )
     text = "\n".join(lines) + "\n"
     text += (
-        "\nratio = mean J (learned) / mean J (LQR) over the same seeds; 95 % CI from a paired BCa bootstrap "
+        "\nratio = mean J (policy) / mean J (reference) over the same seeds; 95 % CI from a paired BCa bootstrap "
         "(4999 resamples). 'goal (pooled)' pools the default-limits impulse scenarios (the goal: ≤ 1.0 at "
-        "0.5 m/s, ≤ 1.1 at 3 m/s). 'learned better in': share of episodes where the learned J is lower.\n"
+        "0.5 m/s, ≤ 1.1 at 3 m/s). 'policy better in': share of episodes where the policy's J is lower.\n"
     )
     return text
 
@@ -124,7 +125,7 @@ def write_outputs(ev: Evaluation, out: Path, command: str, plots: bool = True) -
     (out / "headline.md").write_text(headline_md(ev))
     written.append(out / "headline.md")
     if ev.comparison:
-        (out / "comparison.md").write_text("# Paired comparison, learned / LQR\n\n" + comparison_md(ev.comparison))
+        (out / "comparison.md").write_text("# Paired comparison, policy / reference\n\n" + comparison_md(ev.comparison))
         write_csv(out / "comparison.csv", ev.comparison)
         written += [out / "comparison.md", out / "comparison.csv"]
     if plots:
@@ -138,7 +139,7 @@ def write_outputs(ev: Evaluation, out: Path, command: str, plots: bool = True) -
     for speed in ev.speeds:
         summary += [f"## V̄ = {speed:g} m/s", "", speed_table_md(ev.summary, speed, settling_note=False)]
     if ev.comparison:
-        summary += ["## Paired comparison (learned / LQR)", "", comparison_md(ev.comparison)]
+        summary += ["## Paired comparison (policy / reference)", "", comparison_md(ev.comparison)]
     if ev.suite.version >= 3:  # robustness tables from suite v3 on (older suites' outputs unchanged)
         rob = robustness_md(robustness_rows(ev.batches, ev.episodes))
         (out / "robustness.md").write_text("# Robustness (failure rate, steps at a limit, worst-5 % J)\n\n" + rob)

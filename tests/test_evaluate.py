@@ -316,3 +316,39 @@ def test_suite_with_a_repeated_key_is_refused(tmp_path):
     path.write_text(twice)
     with pytest.raises(ValueError, match=r"duplicate key 'version' at line \d+ \(first given at line \d+\)"):
         load_suite(path)
+
+
+def test_reference_compares_every_other_policy_against_it():
+    """--reference: the passive fish and the clipped LQR, paired against the default LQR, with
+    the ratio of the same episodes' mean J (the clipped LQR is within a few % at 0.5 m/s)."""
+    out = ev.evaluate(
+        ["passive", "lqr:both:clipped"], [0.5], episodes=2, scenarios=["kicks"], progress=False, references=["lqr"]
+    )
+    ref = f"lqr:both:{LQRPolicy.default_variant}"
+    rows = [r for r in out.comparison if r["scenario"] == "kicks"]
+    assert {(r["learned"], r["lqr"]) for r in rows} == {("passive", ref), ("lqr:both:clipped", ref)}
+    j = {label: np.mean([e["J"] for e in out.episodes[(0.5, "kicks", label)]]) for label in ("passive", ref)}
+    passive_row = next(r for r in rows if r["learned"] == "passive")
+    assert passive_row["ratio"] == pytest.approx(j["passive"] / j[ref]) and passive_row["ratio"] > 1.5
+
+
+def test_optimum_table_puts_every_policy_above_the_committed_j_star(tmp_path):
+    """`--optimum-cache`: J / J* per policy from the committed cache; J* is a lower bound that the
+    LQRs and the passive fish cannot beat on the deterministic grid."""
+    import json
+
+    cache_path = REPO / "docs" / "results" / "optimum_cache.json"
+    cache = json.loads(cache_path.read_text())
+    policies = ["passive", "lqr", "lqr:both:clipped"]
+    argv = ["evaluate", "--suite", "suite_v2_deterministic", "--speed", "3", "--scenario", "pitchp05"]
+    argv += [a for p in policies for a in ("--policy", p)]
+    argv += ["--optimum-cache", str(cache_path), "--out", str(tmp_path), "--no-plots", "--quiet"]
+    assert cli_main(argv) == 0
+    text = (tmp_path / "optimum.md").read_text()
+    j_star = cache["suite_v2_deterministic/pitchp05/24000/3/both"]["j_star"]
+    rows = list(csv.DictReader((tmp_path / "episodes.csv").open()))
+    assert {r["policy"] for r in rows} == {"passive", "lqr:both:lowgain", "lqr:both:clipped"}
+    for r in rows:
+        assert float(r["J"]) >= j_star * (1 - 1e-6), r["policy"]
+        assert f"{float(r['J']) / j_star:.3f}" in text
+    assert "geometric mean" in text and "J / J*" in text
