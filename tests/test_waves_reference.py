@@ -19,8 +19,9 @@ import pytest
 import towfish_env  # noqa: F401  (registers the envs)
 
 DATA = Path(__file__).resolve().parent / "data" / "waves_reference.npz"
-# Summation order of the wave components may change (≈ 1e-16 relative per sum); what remains
-# after a 600-step episode is far below these (measured: tests/test_waves_reference.py).
+# The compiled transfer chain and the vectorized sums over wave components differ from the
+# reference by rounding: after a 600-step episode ≤ 1e-11 relative in the tension, ≤ 1e-13 in
+# the depressor's position and the reward, the float32 observations identical.
 RTOL, ATOL = 1e-9, 1e-9
 INFO_KEYS = ("tension_N", "depressor_x_m", "depressor_z_m", "along_track_m")
 

@@ -16,13 +16,17 @@ along e = D/|D|; in body axes F1 = T(e_x cos θ − e_z sin θ), F3 = T(e_x sin 
 the gradient of U = ½ (EA/L0) max(0, |D| − L0)², so the energy test can include it.
 
 Depressor motion inside a control period: the cubic Hermite interpolant between its exact position
-and velocity at the period's ends (the phasor sum of :func:`advance_depressor`, once per period).
+and velocity at the period's ends (the phasor sums of :func:`advance_depressor`, once per period).
 For the wave band (periods > 2 s at dt = 0.1 s) the interpolation error is below 3e-5 of the
-motion's amplitude, (ω dt)⁴/384.
+motion's amplitude, (ω dt)⁴/384. The sums are evaluated ``N_BUFFER`` periods at a time
+(:func:`fill_periods`): one pass over a row's amplitudes serves that many steps, which keeps the
+batched env's memory traffic small; the sums over components are vectorized (their order is
+free, a change of ≈ 1e-16 relative against the sequential sum).
 
-Per-env data: one float64 row of the ``waves`` array (columns ``W_*``, then ``W_PER`` floats per
-wave component): the rotating complex amplitudes Q_x, Q_z = X e^{iω t}, Z e^{iω t}, the rotation
-e^{iω dt} and ω, each a contiguous block of n values.
+Per-env data: one float64 row of the ``waves`` array (columns ``W_*``, the buffer of the next
+``N_BUFFER`` periods' sums, then ``W_PER`` floats per wave component): the rotating complex
+amplitudes Q_x, Q_z = X e^{iω t}, Z e^{iω t}, the rotation e^{iω dt} and ω, each a contiguous
+block of n values.
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 from numba.extending import register_jitable
 
 from towfish_env import dynamics
@@ -48,8 +53,11 @@ W_TIME = 15  # time since reset at the end of the period (s)
 W_RAMP = 16  # build-up time of the waves (s); 0 = none
 W_CONSTANT = 17  # 1.0: constant tension F̄ toward the moving depressor instead of the elastic cable
 W_FBAR = 18  # F̄ (N)
+W_NEXT = 19  # index into the buffer of the next period's sums; N_BUFFER: buffer used up
 W_POLY = 20  # cubic in the time into the period of the depressor's x (4 coefficients), then z (4)
-W_HEAD = 28
+W_BUF = 28  # per buffered period: Σ Re Q_x, Σ Re Q_z, −Σ ω Im Q_x, −Σ ω Im Q_z (before the ramp)
+N_BUFFER = 16
+W_HEAD = W_BUF + 4 * N_BUFFER
 W_PER = 7  # per component, each a block of n: Qx re, Qx im, Qz re, Qz im, rotation re, im, ω
 
 
@@ -67,9 +75,9 @@ def ramp(t, t_ramp):
     return 0.5 * (1.0 - math.cos(a * t)), 0.5 * a * math.sin(a * t)
 
 
-@register_jitable
-def depressor_end(row):
-    """x, z, ẋ, ż of the depressor at W_TIME from the current amplitudes and the ramp, into W_DEP1."""
+@njit(cache=True, fastmath={"reassoc"})
+def _phasor_sums(row):
+    """Σ Re Q_x, Σ Re Q_z, −Σ ω Im Q_x, −Σ ω Im Q_z of the current amplitudes (any order)."""
     n = int(row[W_NCOMP])
     b = W_HEAD
     x = 0.0
@@ -82,6 +90,51 @@ def depressor_end(row):
         vx -= w * row[b + n + i]
         z += row[b + 2 * n + i]
         vz -= w * row[b + 3 * n + i]
+    return x, z, vx, vz
+
+
+@njit(cache=True, fastmath={"reassoc"})
+def fill_periods(row):
+    """Rotate the amplitudes N_BUFFER periods on, each period's sums into the buffer; W_NEXT = 0.
+
+    ``reassoc`` lets the sums over components vectorize; the rotations are plain products and
+    stay exact to the last bit (no contraction into fused multiply-adds).
+    """
+    n = int(row[W_NCOMP])
+    b = W_HEAD
+    for j in range(N_BUFFER):
+        x = 0.0
+        z = 0.0
+        vx = 0.0
+        vz = 0.0
+        for i in range(n):  # blocks of n contiguous values: the loop vectorizes
+            c = row[b + 4 * n + i]
+            s = row[b + 5 * n + i]
+            w = row[b + 6 * n + i]
+            xr = row[b + i]
+            xim = row[b + n + i]
+            zr = row[b + 2 * n + i]
+            zim = row[b + 3 * n + i]
+            xr, xim = xr * c - xim * s, xr * s + xim * c
+            zr, zim = zr * c - zim * s, zr * s + zim * c
+            row[b + i] = xr
+            row[b + n + i] = xim
+            row[b + 2 * n + i] = zr
+            row[b + 3 * n + i] = zim
+            x += xr
+            vx -= w * xim
+            z += zr
+            vz -= w * zim
+        k = W_BUF + 4 * j
+        row[k] = x
+        row[k + 1] = z
+        row[k + 2] = vx
+        row[k + 3] = vz
+    row[W_NEXT] = 0.0
+
+
+@register_jitable
+def _set_end(row, x, z, vx, vz):
     r, rdot = ramp(row[W_TIME], row[W_RAMP])
     row[W_DEP1] = r * x
     row[W_DEP1 + 1] = r * z
@@ -90,25 +143,28 @@ def depressor_end(row):
 
 
 @register_jitable
+def depressor_end(row):
+    """x, z, ẋ, ż of the depressor at W_TIME from the current amplitudes and the ramp, into W_DEP1;
+    the buffer is marked used up (the next period refills it from these amplitudes)."""
+    x, z, vx, vz = _phasor_sums(row) if row[W_NCOMP] > 0.0 else (0.0, 0.0, 0.0, 0.0)
+    _set_end(row, x, z, vx, vz)
+    row[W_NEXT] = N_BUFFER
+
+
+@register_jitable
 def advance_depressor(row, dt):
     """Move the depressor one control period on: end state becomes start, amplitudes rotate."""
     for i in range(4):
         row[W_DEP0 + i] = row[W_DEP1 + i]
-    n = int(row[W_NCOMP])
-    b = W_HEAD
-    for i in range(n):  # blocks of n contiguous values: the loop vectorizes
-        c = row[b + 4 * n + i]
-        s = row[b + 5 * n + i]
-        xr = row[b + i]
-        xim = row[b + n + i]
-        zr = row[b + 2 * n + i]
-        zim = row[b + 3 * n + i]
-        row[b + i] = xr * c - xim * s
-        row[b + n + i] = xr * s + xim * c
-        row[b + 2 * n + i] = zr * c - zim * s
-        row[b + 3 * n + i] = zr * s + zim * c
     row[W_TIME] += dt
-    depressor_end(row)
+    if row[W_NCOMP] > 0.0:
+        if row[W_NEXT] >= N_BUFFER:
+            fill_periods(row)
+        k = W_BUF + 4 * int(row[W_NEXT])
+        row[W_NEXT] += 1.0
+        _set_end(row, row[k], row[k + 1], row[k + 2], row[k + 3])
+    else:
+        _set_end(row, 0.0, 0.0, 0.0, 0.0)
     for a in range(2):  # the cubic Hermite through both ends' position and velocity
         p0 = row[W_DEP0 + a]
         v0 = row[W_DEP0 + 2 + a]

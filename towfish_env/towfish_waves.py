@@ -62,19 +62,10 @@ def check_sea(sea_state: Any = _UNSET, waves_spec: Any = None) -> SeaState | Non
     return SeaState.from_code(sea_state)
 
 
-def fill_waves_row(row: np.ndarray, motion: waves.DepressorMotion | None, env: TowFishWavesEnv, speed: float) -> None:
-    """Write one env's depressor amplitudes and cable constants into its row of the waves array."""
+def fill_waves_row(row: np.ndarray, env: TowFishWavesEnv, speed: float) -> None:
+    """Write one env's cable constants into its row of the waves array (no waves: calm)."""
     row[:] = 0.0
     fbar = env.params.tow_force(speed)
-    if motion is not None:
-        n = motion.omega_e.shape[0]
-        blocks = row[cable.W_HEAD : cable.W_HEAD + cable.W_PER * n].reshape(cable.W_PER, n)
-        rotation = np.exp(1j * motion.omega_e * env.dt)
-        blocks[0], blocks[1] = motion.surge.real, motion.surge.imag
-        blocks[2], blocks[3] = motion.heave.real, motion.heave.imag
-        blocks[4], blocks[5] = rotation.real, rotation.imag
-        blocks[6] = motion.omega_e
-        row[cable.W_NCOMP] = n
     ea = env.secondary_cable.axial_stiffness
     row[cable.W_L0] = env.params.cable_length / (1.0 + fbar / ea)
     row[cable.W_K] = ea / row[cable.W_L0]
@@ -82,6 +73,19 @@ def fill_waves_row(row: np.ndarray, motion: waves.DepressorMotion | None, env: T
     row[cable.W_RAMP] = env.wave_ramp_s
     row[cable.W_CONSTANT] = 1.0 if env.cable == "constant" else 0.0
     row[cable.W_FBAR] = fbar
+
+
+def fill_sea(
+    waves_rows: np.ndarray, rows: np.ndarray, reals: list[waves.Realization], speeds: np.ndarray, env: TowFishWavesEnv
+) -> None:
+    """Carry the seas ``reals`` to the depressor (compiled :func:`towfish_env.waves.carry_rows`)
+    at each row's speed and write them into ``waves_rows[rows]``."""
+    omega = np.stack([r.omega for r in reals])
+    phase = np.stack([r.phase for r in reals])
+    drags = np.array([env.params.tow_force(float(v)) for v in speeds])
+    waves_kernel.fill_sea_rows(
+        waves_rows, rows, omega, reals[0].amplitude, phase, np.asarray(speeds, dtype=float), drags, env._chain, env.dt
+    )
 
 
 def _tension_obs(waves_rows: np.ndarray) -> np.ndarray:
@@ -169,6 +173,7 @@ class TowFishWavesEnv(TowFishV1Env):
         n = 0 if self.sea is None else self.sea.n_components
         self._waves = np.zeros((1, cable_width(n)))
         self._scratch = cable_scratch()
+        self._chain = waves_kernel.pack_chain(self.vessel, self.primary_cable)
         if self.observe_tension:
             low = np.append(self.observation_space.low, -1.0).astype(np.float32)
             high = np.append(self.observation_space.high, TENSION_OBS_BOUND).astype(np.float32)
@@ -189,7 +194,9 @@ class TowFishWavesEnv(TowFishV1Env):
         self.__dict__["_action_shape"] = self.action_space.shape
 
     def depressor_motion(self, rng: np.random.Generator, speed: float) -> waves.DepressorMotion | None:
-        """The depressor motion of one episode at ``speed``, drawn from ``rng`` (None in a calm sea)."""
+        """The depressor motion of one episode at ``speed``, drawn from ``rng`` (None in a calm sea):
+        the NumPy chain of :mod:`towfish_env.waves`; the env runs its compiled twin (equal to
+        rounding)."""
         if self.sea is None:
             return None
         fbar = self.params.tow_force(speed)
@@ -197,8 +204,10 @@ class TowFishWavesEnv(TowFishV1Env):
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         _, info = super().reset(seed=seed, options=options)
-        fill_waves_row(self._waves[0], self.depressor_motion(self.np_random, self.speed), self, self.speed)
+        fill_waves_row(self._waves[0], self, self.speed)
         rows = np.zeros(1, dtype=np.int64)
+        if self.sea is not None:
+            fill_sea(self._waves, rows, [waves.realize(self.sea, self.np_random)], np.array([self.speed]), self)
         waves_kernel.reset_waves_rows(self._waves, self._work, self._cfg, rows)
         waves_kernel.tension_at_reset(self._waves, self._work, self._cfg, rows)
         if self.observe_tension:
@@ -283,22 +292,13 @@ class TowFishWavesVectorEnv(TowFishVectorEnv):
             return
         env = self.template
         speeds = self._work[rows, C_VBAR].copy()
-        if env.sea is None:
-            for e, speed in zip(rows, speeds, strict=True):
-                fill_waves_row(self._waves[e], None, env, float(speed))
-        else:
+        for e, speed in zip(rows, speeds, strict=True):
+            fill_waves_row(self._waves[e], env, float(speed))
+        if env.sea is not None:
             # Each row draws its sea from its own generator, as its single env; the transfer chain
-            # then runs on all rows at once (row by row it would cost more than the episode).
+            # then runs compiled on all rows at once.
             reals = [waves.realize(env.sea, self._rngs[e]) for e in rows]
-            omega = np.stack([r.omega for r in reals])
-            phase = np.stack([r.phase for r in reals])
-            drags = np.array([env.params.tow_force(float(v)) for v in speeds])
-            surge, heave, we, psi = waves.carry_rows(
-                omega, reals[0].amplitude, phase, speeds, env.vessel, env.primary_cable, drags
-            )
-            for j, e in enumerate(rows):
-                motion = waves.DepressorMotion(we[j], surge[j], heave[j], float(psi[j]))
-                fill_waves_row(self._waves[e], motion, env, float(speeds[j]))
+            fill_sea(self._waves, rows.astype(np.int64), reals, speeds, env)
         rows = rows.astype(np.int64)
         waves_kernel.reset_waves_rows(self._waves, self._work, self._cfg, rows)
         waves_kernel.tension_at_reset(self._waves, self._work, self._cfg, rows)

@@ -5,16 +5,20 @@ Everything else is the env kernel's own code (action scaling and clipping, kicks
 row's Generator, observation, envelope and finiteness checks, reward, info columns), so the
 single env (:func:`step_waves_single`, one row) and the batched env (:func:`step_waves_vector`)
 share it to the last bit. Per-row wave and cable data live in the ``waves`` array (columns
-``cable.W_*``).
+``cable.W_*``). :func:`fill_sea_rows` is :func:`towfish_env.waves.carry_rows` compiled, writing a
+drawn sea's depressor amplitudes straight into those rows (the NumPy chain stays the reference:
+``tests/test_waves_kernel.py`` holds the two together).
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from numba import njit
 from numba.extending import register_jitable
 
-from towfish_env import cable, dynamics
+from towfish_env import cable, dynamics, waves
 from towfish_env.env_kernel import (
     C_COST,
     C_DELTA,
@@ -34,6 +38,7 @@ from towfish_env.env_kernel import (
     _draw_kicks,
     _finish_row,
     _first_nonfinite_action,
+    _pairwise_sum,
 )
 
 
@@ -124,3 +129,121 @@ def tension_at_reset(waves: np.ndarray, work: np.ndarray, cfg: np.ndarray, rows:
         result = cable.cable_force(work[e, : dynamics.N_STATE], row[cable.W_XI], work[e, C_VBAR], dep, row, p)
         row[cable.W_TENSION] = result[3]
         row[cable.W_SLACK] = 1.0 if result[5] else 0.0
+
+
+# ---- the transfer chain of towfish_env.waves, compiled ------------------------------------------
+# Each expression mirrors carry_rows / tow_point_rao / depressor_response term by term (complex
+# arithmetic written out as NumPy does it), so the two agree to rounding (1e-13 relative, tested).
+
+CHAIN = ("length", "beam", "draught", "block_coefficient", "tow_point_aft")
+CABLE = ("length", "axial_stiffness", "depressor_mass", "depressor_added_mass", "depressor_weight",
+         "depressor_drag_area")  # fmt: skip
+
+
+def pack_chain(vessel, primary_cable) -> np.ndarray:
+    """The ship's and the primary cable's parameters as the float64 vector of :func:`fill_sea_rows`."""
+    return np.array([getattr(vessel, f) for f in CHAIN] + [getattr(primary_cable, f) for f in CABLE])
+
+
+@register_jitable
+def _div(ar, ai, br, bi):
+    """(ar + i ai) / (br + i bi) by NumPy's scaled algorithm."""
+    if abs(br) >= abs(bi):
+        rat = bi / br
+        scl = 1.0 / (br + bi * rat)
+        return (ar + ai * rat) * scl, (ai - ar * rat) * scl
+    rat = br / bi
+    scl = 1.0 / (bi + br * rat)
+    return (ar * rat + ai) * scl, (ai * rat - ar) * scl
+
+
+@register_jitable
+def _vertical_rao(w0, v, chain):
+    """|vertical tow-point motion| per metre of wave at wave frequency ``w0`` (tow_point_rao)."""
+    g = waves.GRAVITY
+    length = chain[0]
+    w = max(w0, 1e-6)
+    k = w * w / g
+    fn = v / math.sqrt(g * length)
+    alpha = 1.0 + fn * math.sqrt(k * length)
+    we = w + w * w * v / g
+    b = chain[3] * chain[1]
+    t = chain[2]
+    a = 2.0 * math.sin(we * we * b / (2.0 * g)) * math.exp(-(we * we) * t / g)
+    q = a * a / (k * b * alpha**3.0)
+    f = math.sqrt((1.0 - k * t) * (1.0 - k * t) + q * q)
+    kappa = math.exp(-k * t)
+    e1 = 1.0 - 2.0 * k * t * (alpha * alpha)
+    e2 = a * a / (k * b * (alpha * alpha))
+    eta = 1.0 / math.sqrt(e1 * e1 + e2 * e2)
+    kl = k * length
+    s_half = math.sin(kl / 2.0)
+    heave = abs(eta * kappa * f * 2.0 * s_half / kl)
+    pitch = abs(eta * kappa * f * 24.0 * (s_half - kl / 2.0 * math.cos(kl / 2.0)) / (kl * kl * length))
+    tp = chain[4] * pitch
+    return math.sqrt(heave * heave + tp * tp)
+
+
+@register_jitable
+def _response(we, mass, along_k, across_k, damping, sin_p, cos_p):
+    """Complex (surge, heave) of the depressor per metre of tow-point motion (depressor_response)."""
+    inertia = mass * we * we
+    dw = damping * we
+    ar, ai = _div(along_k, 0.0, along_k - inertia, dw)
+    ar, ai = ar * -sin_p, ai * -sin_p
+    cr, ci = _div(across_k, 0.0, across_k - inertia, dw)
+    cr, ci = cr * cos_p, ci * cos_p
+    return ar * cos_p + cr * sin_p, ai * cos_p + ci * sin_p, -ar * sin_p + cr * cos_p, -ai * sin_p + ci * cos_p
+
+
+@njit(cache=True)
+def fill_sea_rows(waves_rows, rows, omega, amplitude, phase, speeds, fish_drags, chain, dt):
+    """Carry the drawn seas (rows of ``omega``, ``phase``) to the depressor at each row's speed and
+    fish drag, and write the amplitude blocks and W_NCOMP into ``waves_rows[rows[j]]``."""
+    n = omega.shape[1]
+    rho = waves.RHO
+    lp, ea, mass = chain[5], chain[6], chain[7] + chain[8]
+    weight, area = chain[9], chain[10]
+    tow_r = np.empty(n)
+    tow_i = np.empty(n)
+    we = np.empty(n)
+    wgt = np.empty(n)
+    terms = np.empty(n)
+    for j in range(rows.shape[0]):
+        v = speeds[j]
+        for i in range(n):
+            w = omega[j, i]
+            we[i] = w + w * w * v / waves.GRAVITY
+            mag = amplitude[i] * _vertical_rao(w, v, chain)
+            tow_r[i] = mag * math.cos(phase[j, i])
+            tow_i[i] = mag * math.sin(phase[j, i])
+            u = we[i] * math.hypot(tow_r[i], tow_i[i])
+            wgt[i] = 0.5 * (u * u)
+        drag = 0.5 * rho * area * (v * v) + fish_drags[j]
+        psi = math.atan2(weight, drag)
+        sin_p, cos_p = math.sin(psi), math.cos(psi)
+        across_k = math.hypot(weight, drag) / lp
+        along_k = ea / lp
+        sigma = 0.0
+        for _ in range(20):  # stochastic linearization, as carry_rows
+            damping = 0.5 * rho * area * (v + math.sqrt(8.0 / math.pi) * sigma)
+            for i in range(n):
+                sr, si, hr, hi = _response(we[i], mass, along_k, across_k, damping, sin_p, cos_p)
+                terms[i] = wgt[i] * (sr * sr + si * si + hr * hr + hi * hi)
+            new = math.sqrt(_pairwise_sum(terms, n))
+            done = not abs(new - sigma) > 1e-4 * new
+            if done:
+                break
+            sigma = new
+        row = waves_rows[rows[j]]
+        b = cable.W_HEAD
+        for i in range(n):
+            sr, si, hr, hi = _response(we[i], mass, along_k, across_k, damping, sin_p, cos_p)
+            row[b + i] = tow_r[i] * sr - tow_i[i] * si
+            row[b + n + i] = tow_r[i] * si + tow_i[i] * sr
+            row[b + 2 * n + i] = tow_r[i] * hr - tow_i[i] * hi
+            row[b + 3 * n + i] = tow_r[i] * hi + tow_i[i] * hr
+            row[b + 4 * n + i] = math.cos(we[i] * dt)
+            row[b + 5 * n + i] = math.sin(we[i] * dt)
+            row[b + 6 * n + i] = we[i]
+        row[cable.W_NCOMP] = n
