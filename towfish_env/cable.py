@@ -75,22 +75,26 @@ def ramp(t, t_ramp):
     return 0.5 * (1.0 - math.cos(a * t)), 0.5 * a * math.sin(a * t)
 
 
-@njit(cache=True, fastmath={"reassoc"})
-def _phasor_sums(row):
-    """Σ Re Q_x, Σ Re Q_z, −Σ ω Im Q_x, −Σ ω Im Q_z of the current amplitudes (any order)."""
-    n = int(row[W_NCOMP])
-    b = W_HEAD
+@register_jitable
+def _sums(q, n):
     x = 0.0
     z = 0.0
     vx = 0.0
     vz = 0.0
     for i in range(n):
-        w = row[b + 6 * n + i]
-        x += row[b + i]
-        vx -= w * row[b + n + i]
-        z += row[b + 2 * n + i]
-        vz -= w * row[b + 3 * n + i]
+        w = q[6, i]
+        x += q[0, i]
+        vx -= w * q[1, i]
+        z += q[2, i]
+        vz -= w * q[3, i]
     return x, z, vx, vz
+
+
+@njit(cache=True, fastmath={"reassoc"})
+def _phasor_sums(row):
+    """Σ Re Q_x, Σ Re Q_z, −Σ ω Im Q_x, −Σ ω Im Q_z of the current amplitudes (any order)."""
+    n = int(row[W_NCOMP])
+    return _sums(row[W_HEAD : W_HEAD + W_PER * n].reshape(W_PER, n), n)
 
 
 @njit(cache=True, fastmath={"reassoc"})
@@ -98,33 +102,24 @@ def fill_periods(row):
     """Rotate the amplitudes N_BUFFER periods on, each period's sums into the buffer; W_NEXT = 0.
 
     ``reassoc`` lets the sums over components vectorize; the rotations are plain products and
-    stay exact to the last bit (no contraction into fused multiply-adds).
+    stay exact to the last bit (no contraction into fused multiply-adds). The 2-D view of the
+    blocks (rather than offsets into the row) is what lets both loops vectorize.
     """
     n = int(row[W_NCOMP])
-    b = W_HEAD
+    q = row[W_HEAD : W_HEAD + W_PER * n].reshape(W_PER, n)
     for j in range(N_BUFFER):
-        x = 0.0
-        z = 0.0
-        vx = 0.0
-        vz = 0.0
-        for i in range(n):  # blocks of n contiguous values: the loop vectorizes
-            c = row[b + 4 * n + i]
-            s = row[b + 5 * n + i]
-            w = row[b + 6 * n + i]
-            xr = row[b + i]
-            xim = row[b + n + i]
-            zr = row[b + 2 * n + i]
-            zim = row[b + 3 * n + i]
-            xr, xim = xr * c - xim * s, xr * s + xim * c
-            zr, zim = zr * c - zim * s, zr * s + zim * c
-            row[b + i] = xr
-            row[b + n + i] = xim
-            row[b + 2 * n + i] = zr
-            row[b + 3 * n + i] = zim
-            x += xr
-            vx -= w * xim
-            z += zr
-            vz -= w * zim
+        for i in range(n):
+            c = q[4, i]
+            s = q[5, i]
+            xr = q[0, i]
+            xim = q[1, i]
+            zr = q[2, i]
+            zim = q[3, i]
+            q[0, i] = xr * c - xim * s
+            q[1, i] = xr * s + xim * c
+            q[2, i] = zr * c - zim * s
+            q[3, i] = zr * s + zim * c
+        x, z, vx, vz = _sums(q, n)
         k = W_BUF + 4 * j
         row[k] = x
         row[k + 1] = z

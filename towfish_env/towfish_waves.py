@@ -18,7 +18,7 @@ from gymnasium.error import ResetNeeded
 
 from towfish_env import cable, env_kernel, waves, waves_kernel
 from towfish_env.env_contract import info_from_row
-from towfish_env.env_kernel import C_JUMP, C_KICKS, C_NONFINITE, C_REWARD, C_TERMINATED, C_VBAR, N_OBS
+from towfish_env.env_kernel import C_FBAR, C_JUMP, C_KICKS, C_NONFINITE, C_REWARD, C_TERMINATED, C_VBAR, N_OBS
 from towfish_env.parameters import PrimaryCable, SeaState, SecondaryCable, Vessel, check_flag, check_range
 from towfish_env.towfish_v1 import TowFishV1Env
 from towfish_env.vector import TowFishVectorEnv
@@ -62,10 +62,9 @@ def check_sea(sea_state: Any = _UNSET, waves_spec: Any = None) -> SeaState | Non
     return SeaState.from_code(sea_state)
 
 
-def fill_waves_row(row: np.ndarray, env: TowFishWavesEnv, speed: float) -> None:
-    """Write one env's cable constants into its row of the waves array (no waves: calm)."""
+def fill_waves_row(row: np.ndarray, env: TowFishWavesEnv, fbar: float) -> None:
+    """Write one env's cable constants at tow force ``fbar`` into its row of the waves array (calm)."""
     row[:] = 0.0
-    fbar = env.params.tow_force(speed)
     ea = env.secondary_cable.axial_stiffness
     row[cable.W_L0] = env.params.cable_length / (1.0 + fbar / ea)
     row[cable.W_K] = ea / row[cable.W_L0]
@@ -76,16 +75,20 @@ def fill_waves_row(row: np.ndarray, env: TowFishWavesEnv, speed: float) -> None:
 
 
 def fill_sea(
-    waves_rows: np.ndarray, rows: np.ndarray, reals: list[waves.Realization], speeds: np.ndarray, env: TowFishWavesEnv
+    waves_rows: np.ndarray,
+    rows: np.ndarray,
+    reals: list[waves.Realization],
+    speeds: np.ndarray,
+    fbars: np.ndarray,
+    env: TowFishWavesEnv,
 ) -> None:
     """Carry the seas ``reals`` to the depressor (compiled :func:`towfish_env.waves.carry_rows`)
-    at each row's speed and write them into ``waves_rows[rows]``."""
+    at each row's speed and fish drag and write them into ``waves_rows[rows]``."""
     omega = np.stack([r.omega for r in reals])
     phase = np.stack([r.phase for r in reals])
-    drags = np.array([env.params.tow_force(float(v)) for v in speeds])
     waves_kernel.fill_sea_rows(
-        waves_rows, rows, omega, reals[0].amplitude, phase, np.asarray(speeds, dtype=float), drags, env._chain, env.dt
-    )
+        waves_rows, rows, omega, reals[0].amplitude, phase, speeds, fbars, env._chain, env.dt
+    )  # fmt: skip
 
 
 def _tension_obs(waves_rows: np.ndarray) -> np.ndarray:
@@ -204,12 +207,13 @@ class TowFishWavesEnv(TowFishV1Env):
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         _, info = super().reset(seed=seed, options=options)
-        fill_waves_row(self._waves[0], self, self.speed)
+        fbar = self._work[0, C_FBAR]
+        fill_waves_row(self._waves[0], self, fbar)
         rows = np.zeros(1, dtype=np.int64)
         if self.sea is not None:
-            fill_sea(self._waves, rows, [waves.realize(self.sea, self.np_random)], np.array([self.speed]), self)
+            reals = [waves.realize(self.sea, self.np_random)]
+            fill_sea(self._waves, rows, reals, self._work[:1, C_VBAR].copy(), np.array([fbar]), self)
         waves_kernel.reset_waves_rows(self._waves, self._work, self._cfg, rows)
-        waves_kernel.tension_at_reset(self._waves, self._work, self._cfg, rows)
         if self.observe_tension:
             self._obs[0, N_OBS] = _tension_obs(self._waves)[0]
         info.update(self._wave_info())
@@ -291,17 +295,16 @@ class TowFishWavesVectorEnv(TowFishVectorEnv):
         if rows.shape[0] == 0:
             return
         env = self.template
-        speeds = self._work[rows, C_VBAR].copy()
-        for e, speed in zip(rows, speeds, strict=True):
-            fill_waves_row(self._waves[e], env, float(speed))
+        fbars = self._work[rows, C_FBAR]  # TowFishEnv's tow force of each row's drawn speed
+        for e, fbar in zip(rows, fbars, strict=True):
+            fill_waves_row(self._waves[e], env, float(fbar))
         if env.sea is not None:
             # Each row draws its sea from its own generator, as its single env; the transfer chain
             # then runs compiled on all rows at once.
             reals = [waves.realize(env.sea, self._rngs[e]) for e in rows]
-            fill_sea(self._waves, rows.astype(np.int64), reals, speeds, env)
+            fill_sea(self._waves, rows.astype(np.int64), reals, self._work[rows, C_VBAR], fbars, env)
         rows = rows.astype(np.int64)
         waves_kernel.reset_waves_rows(self._waves, self._work, self._cfg, rows)
-        waves_kernel.tension_at_reset(self._waves, self._work, self._cfg, rows)
         if env.observe_tension:
             self._obs[rows, N_OBS] = _tension_obs(self._waves[rows])
 

@@ -104,7 +104,8 @@ def step_waves_vector(work, obs, actions, cfg, rngs, stepping, waves, scratch):
 def reset_waves_rows(waves, work, cfg, rows):
     """Put the depressor of rows ``rows`` at its t = 0 state (the amplitudes already written) and
     the fish along-track where the cable has its trim length L: the trim tension F̄ for any
-    initial pitch and depth."""
+    initial pitch and depth. The tension of that state goes into W_TENSION (info, observation)."""
+    p = cfg[: dynamics.N_PARAMS]
     half_l = 0.5 * cfg[dynamics.P_L]
     reach = cfg[dynamics.P_CABLE_L]
     for j in range(rows.shape[0]):
@@ -118,13 +119,6 @@ def reset_waves_rows(waves, work, cfg, rows):
         dz = row[cable.W_DEP1 + 1] - (work[e, 0] - half_l * np.sin(theta))
         along = np.sqrt(max(reach * reach - dz * dz, 0.0))
         row[cable.W_XI] = half_l + reach + row[cable.W_DEP1] - half_l * np.cos(theta) - along
-
-
-def tension_at_reset(waves: np.ndarray, work: np.ndarray, cfg: np.ndarray, rows: np.ndarray) -> None:
-    """Cable tension of the reset state of ``rows`` into W_TENSION (info and observation)."""
-    p = cfg[: dynamics.N_PARAMS]
-    for e in rows:
-        row = waves[e]
         dep = row[cable.W_DEP1 : cable.W_DEP1 + 4]
         result = cable.cable_force(work[e, : dynamics.N_STATE], row[cable.W_XI], work[e, C_VBAR], dep, row, p)
         row[cable.W_TENSION] = result[3]
