@@ -321,10 +321,11 @@ class TowFishWavesVectorEnv(TowFishVectorEnv):
     def _infos(self, rows: np.ndarray, terminated: np.ndarray | None) -> dict[str, Any]:
         infos = super()._infos(rows, terminated)
         mask = infos["_speed"]
-        columns = (cable.W_TENSION, cable.W_SLACK, cable.W_DEP1, cable.W_DEP1 + 1, cable.W_XI)
-        for key, col in zip(WAVE_INFO, columns, strict=True):
-            values = self._waves[:, col]
-            array = values != 0.0 if key == "cable_slack" else values.copy()
-            array[~mask] = 0
+        columns = [cable.W_TENSION, cable.W_SLACK, cable.W_DEP1, cable.W_DEP1 + 1, cable.W_XI]
+        block = self._waves[:, columns].T.copy()  # one gather for all five keys: rows contiguous
+        if not mask.all():
+            block[:, ~mask] = 0.0
+        for k, key in enumerate(WAVE_INFO):
+            array = block[k] != 0.0 if key == "cable_slack" else block[k]
             infos[key], infos[f"_{key}"] = array, mask.copy()
         return infos
