@@ -20,9 +20,8 @@ import towfish_env  # noqa: F401  (registers the envs)
 
 DATA = Path(__file__).resolve().parent / "data" / "waves_reference.npz"
 # The compiled transfer chain and the vectorized sums over wave components differ from the
-# reference by rounding: after a 600-step episode ≤ 1e-11 relative in the tension, ≤ 1e-13 in
-# the depressor's position and the reward, the float32 observations identical.
-RTOL, ATOL = 1e-9, 1e-9
+# reference by rounding only; a model change would move these values by far more.
+RTOL, ATOL = 1e-10, 1e-9
 INFO_KEYS = ("tension_N", "depressor_x_m", "depressor_z_m", "along_track_m")
 
 
@@ -88,7 +87,7 @@ def test_rollout_matches_the_stored_reference(case: str) -> None:
         if value.dtype == bool:
             assert np.array_equal(value, ref), key  # the same episodes end at the same steps
         elif value.dtype == np.float32:  # observations: float32 rounding of the float64 state
-            np.testing.assert_allclose(value, ref, rtol=1e-5, atol=1e-6, err_msg=key)
+            np.testing.assert_allclose(value, ref, rtol=1e-6, atol=1e-7, err_msg=key)
         else:
             np.testing.assert_allclose(value, ref, rtol=RTOL, atol=ATOL, err_msg=key)
 
