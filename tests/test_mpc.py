@@ -53,3 +53,38 @@ def test_predict_signature_and_bad_input(episode_and_rollout):
         policy.predict(np.zeros(7))
     with pytest.raises(ValueError, match="actuators"):
         MPCPolicy(actuators="wings")
+
+
+def test_cost_residuals_sum_to_the_period_cost():
+    from towfish_env import casadi_model
+
+    for ns in (5, 2, 1):
+        f = casadi_model.step_function(
+            TowFishParams(), ActuatorLimits(), 1.3, 0.2, ns, fin_mode="smooth", residuals=True
+        )
+        out = f(np.array([0.1, 0.2, -0.3, 0.05, 0.02, 0.05, -0.1]), 0.1, 0.3, 50.0, 0.02)
+        assert 0.5 * float(np.sum(np.square(np.array(out[4])))) == pytest.approx(float(out[2]), rel=1e-12)
+
+
+def test_gauss_newton_and_coarse_substeps_reach_the_exact_plan():
+    """Same NLP optimum whatever the Hessian; fewer later sub-steps move the optimum only a little.
+    (Fin commands beyond the rate limit barely change the cost, so plans are compared by cost
+    and first action.)"""
+    node0 = np.zeros(8)
+    node0[1] = math.radians(4.0)
+    sols = {}
+    for name, cfg in {
+        "exact": MPCConfig(horizon=8, tol=1e-9, model_substeps=5),
+        "gn": MPCConfig(horizon=8, tol=1e-9, model_substeps=5, hessian="gauss-newton", max_iter=200),
+        "coarse": MPCConfig(horizon=8, tol=1e-9),
+    }.items():
+        policy = MPCPolicy(config=cfg)
+        tr = policy.problem(3.0)
+        w0, _, _ = policy._cold_guess(tr, node0, 1.0)
+        sols[name] = tr.solve(node0, w0)
+        assert sols[name].success and max(sols[name].violation.values()) < 1e-5  # acceptable_tol
+    assert sols["gn"].objective == pytest.approx(sols["exact"].objective, rel=1e-4)
+    assert np.max(np.abs(sols["gn"].actions[0] - sols["exact"].actions[0])) < 1e-3
+    assert sols["coarse"].objective == pytest.approx(sols["exact"].objective, rel=0.05)
+    with pytest.raises(ValueError, match="hessian"):
+        MPCPolicy(config=MPCConfig(hessian="bfgs")).problem(3.0)

@@ -149,6 +149,7 @@ def control_period(
     r_diag: Sequence[float],
     fin_mode: str = "exact",
     free_fins: Sequence | None = None,
+    trace: list | None = None,
 ) -> tuple[list, Any, Any, list]:
     """One env control period, the kernel's ``step_batch`` loop on symbols (one row).
 
@@ -156,7 +157,8 @@ def control_period(
     period, r1 at each sub-step end). ``fin_mode="exact"``: the env's servo from ``delta`` toward
     ``delta_cmd``; ``"smooth"``: the same with rounded clip corners; ``"free"``: the applied fin
     angle of sub-step j is ``free_fins[j]`` (the caller
-    constrains it), ``delta_cmd`` unused.
+    constrains it), ``delta_cmd`` unused. ``trace``, if given, receives (state, applied fin) at
+    the period's start and after every sub-step: the points of the trapezoidal cost.
     """
     if fin_mode not in FIN_MODES:
         raise ValueError(f"fin_mode={fin_mode!r} is not allowed; choose one of {FIN_MODES}")
@@ -172,6 +174,8 @@ def control_period(
 
     def record_rail(xs, _p):
         rail_points.append(xs[5])
+        if trace is not None:
+            trace.append((list(xs), fins_applied[-1]))
         return False
 
     if fin_mode == "exact":
@@ -186,10 +190,18 @@ def control_period(
         def fin_update(_delta, _cmd, _p, _dt):
             return queue.pop(0)
 
+    fins_applied = [delta]
+
+    def fin_update_recorded(*args):
+        fins_applied.append(fin_update(*args))
+        return fins_applied[-1]
+
+    if trace is not None:
+        trace.append(([x[i] for i in range(dynamics.N_STATE)], delta))
     loop = _rebind(
         dynamics.step_batch,
         _rk4_substep=_rk4_symbolic,
-        _fin_update=fin_update,
+        _fin_update=fin_update_recorded,
         _apply_rail_stop=record_rail,
     )
     states = _Rows([[x[i] for i in range(dynamics.N_STATE)]])
@@ -210,6 +222,7 @@ def step_function(
     q_diag: Sequence[float] | None = None,
     r_diag: Sequence[float] | None = None,
     fin_mode: str = "exact",
+    residuals: bool = False,
 ) -> ca.Function:
     """CasADi Function of one env control period on the observation's nondimensional state.
 
@@ -217,7 +230,8 @@ def step_function(
     r1[n_substeps])`` with xs = T_x x (the env's observation scaling), ``delta`` the applied fin
     angle (rad), ``cmd`` the fin command (rad), ``force`` the moving-mass force (N) and ``jump``
     the pitch-rate kick ΔΩ2 (rad/s) the env adds before the period. ``r1`` (m) at the sub-step
-    ends, where the env tests the rail stops.
+    ends, where the env tests the rail stops. ``residuals=True`` adds an output ``res`` with
+    cost = ½‖res‖²: the period's cost as a sum of squares, for a Gauss-Newton Hessian.
     """
     from towfish_env.parameters import PAPER_Q, PAPER_R
 
@@ -234,20 +248,34 @@ def step_function(
     x[2] = x[2] + jump
     p = packed_parameters(params, limits)
     free = ca.vertsplit(fins) if fin_mode == "free" else None
+    trace: list | None = [] if residuals else None
     x_next, d_next, cost, rail = control_period(
         x, delta, cmd, force, float(speed), params.tow_force(speed), p, params.mass, dt, n_substeps,
-        [float(v) for v in q_diag], [float(v) for v in r_diag], fin_mode, free,
+        [float(v) for v in q_diag], [float(v) for v in r_diag], fin_mode, free, trace,
     )  # fmt: skip
     xs_next = ca.vertcat(*[x_next[i] * scale[i] for i in range(dynamics.N_STATE)])
     inputs = [xs, delta, cmd, force, jump] + ([fins] if fin_mode == "free" else [])
     names = ["xs", "delta", "cmd", "force", "jump"] + (["fins"] if fin_mode == "free" else [])
-    return ca.Function(
-        f"towfish_period_{fin_mode}",
-        inputs,
-        [xs_next, d_next, cost, ca.vertcat(*rail)],
-        names,
-        ["xs_next", "delta_next", "cost", "r1"],
-    )
+    outputs = [xs_next, d_next, cost, ca.vertcat(*rail)]
+    out_names = ["xs_next", "delta_next", "cost", "r1"]
+    if residuals:
+        outputs.append(_cost_residuals(trace, force, params, speed, dt, n_substeps, q_diag, r_diag))
+        out_names.append("res")
+    return ca.Function(f"towfish_period_{fin_mode}", inputs, outputs, names, out_names)
+
+
+def _cost_residuals(trace, force, params, speed, dt, n_substeps, q_diag, r_diag) -> ca.SX:
+    """res with ½‖res‖² = the period's cost: each trapezoid point's ½ x̃ᵀQx̃ + ½ ũᵀRũ (the kernel's
+    ``_stage_cost``) times its weight (½ at the ends, 1 inside) and the nondimensional sub-step."""
+    scale = dynamics.state_scale(params, speed).tolist()
+    u_nd = force * params.length / (params.mass * speed * speed)
+    dt_nd = dt / n_substeps * speed / params.length
+    res = []
+    for j, (x, d) in enumerate(trace):
+        w = dt_nd * (0.5 if j in (0, len(trace) - 1) else 1.0)
+        res += [math.sqrt(w * float(q)) * x[i] * scale[i] for i, q in enumerate(q_diag)]
+        res += [math.sqrt(w * float(r_diag[0])) * d, math.sqrt(w * float(r_diag[1])) * u_nd]
+    return ca.vertcat(*res)
 
 
 def jacobians(params: TowFishParams, speed: float, x: np.ndarray | None = None, u: np.ndarray | None = None):

@@ -37,11 +37,19 @@ from towfish_env.transcription import N_NODE, ProblemSpec, Transcription
 class MPCConfig:
     """Horizon, discretization and solver settings of :class:`MPCPolicy` (one place)."""
 
-    horizon: int = 25
+    horizon: int = 15
     """Prediction horizon in model steps: the env's period first, then :meth:`model_period`."""
     dt: float = 0.1
     """The env's control period (s)."""
     n_substeps: int = 5
+    """RK4 sub-steps of the first model step: the env's own (5), so the applied action is modelled exactly."""
+    model_substeps: int | None = None
+    """RK4 sub-steps of the later model steps; None: the fewest with sub-steps of at most
+    ``substep_max_s`` and ``substep_max_units`` (fewer sub-steps make each solve cheaper)."""
+    substep_max_s: float = 0.12
+    """Longest later sub-step (s): RK4 on the model diverges at 0.2 s (0.5 m/s)."""
+    substep_max_units: float = 0.075
+    """Longest later sub-step in time units l/V̄: 0.15 (one 0.1 s sub-step at 3 m/s) costs 2 % of J*."""
     step_time_units: float = 0.15
     """Model step after the first, in time units l/V̄, rounded to a multiple of ``dt``: the env's
     0.1 s at 3 m/s, 0.6 s at 0.5 m/s, so the horizon covers the same nondimensional time (3.75
@@ -49,12 +57,22 @@ class MPCConfig:
     rail_margin: float = 0.02
     """Keep |r1| ≤ rail_max (1 − margin): unknown kicks must not push the mass onto a stop."""
     terminal_cost: bool = True
-    tol: float = 1e-6
+    hessian: str = "exact"
+    """``"exact"`` or ``"gauss-newton"`` (see :mod:`towfish_env.transcription`)."""
+    tol: float = 1e-4
     max_iter: int = 60
     max_cpu_time: float = 2.0
     """CPU seconds IPOPT may spend on one step; then the shifted plan (or the LQR) acts."""
     warm_match: float = 0.5
     """Largest distance (nondimensional, max-norm) of a stored plan's next node to reuse it."""
+
+    def later_substeps(self, params: TowFishParams, speed: float) -> int:
+        """RK4 sub-steps of the model steps after the first at ``speed``."""
+        if self.model_substeps is not None:
+            return int(self.model_substeps)
+        period = self.model_period(params, speed)
+        units = period * speed / params.length
+        return max(1, math.ceil(period / self.substep_max_s - 1e-9), math.ceil(units / self.substep_max_units - 1e-9))
 
     def model_period(self, params: TowFishParams, speed: float) -> float:
         """Period (s) of the model steps after the first at ``speed``."""
@@ -126,10 +144,11 @@ class MPCPolicy:
                 terminal = tuple(s_mat.ravel().tolist())
             spec = ProblemSpec(
                 params=self.params, limits=self.limits, speed=key, n_steps=cfg.horizon, actuators=self.actuators,
-                dt=cfg.model_period(self.params, key), n_substeps=cfg.n_substeps, q_diag=self.q, r_diag=self.r,
-                fin_mode="smooth", rail_margin=cfg.rail_margin, terminal=terminal, first_dt=cfg.dt,
+                dt=cfg.model_period(self.params, key), n_substeps=cfg.later_substeps(self.params, key),
+                q_diag=self.q, r_diag=self.r, fin_mode="smooth", rail_margin=cfg.rail_margin, terminal=terminal,
+                first_dt=cfg.dt, first_substeps=cfg.n_substeps,
             )  # fmt: skip
-            self._problems[key] = Transcription(spec, self.config.solver_options())
+            self._problems[key] = Transcription(spec, cfg.solver_options(), cfg.hessian)
         return self._problems[key]
 
     def _cold_guess(self, tr: Transcription, node0: np.ndarray, speed_obs: float):
@@ -144,7 +163,7 @@ class MPCPolicy:
             a = np.asarray(self.fallback.predict(obs)[0], dtype=float)
             cmd = spec.fin_max * a[0] if spec.uses_fins else 0.0
             force = float(spec.limits.force_max) * a[-1] if spec.uses_mass else 0.0
-            xs, d, _c, _r = step(node[:7], node[7], cmd, force, 0.0)
+            xs, d = step(node[:7], node[7], cmd, force, 0.0)[:2]
             nodes.append(np.append(np.array(xs).ravel(), float(d)))
             acts.append(a)
         return tr.pack(np.array(nodes), np.array(acts)), None, None
@@ -161,7 +180,7 @@ class MPCPolicy:
         if best is None:
             return None
         _speed, nodes, acts, _w, lam_w, lam_g = self._plans.pop(best)
-        if tr.step_first is not tr.step:  # model steps longer than one env step: reuse unshifted
+        if tr.spec.dt != self.config.dt:  # model steps longer than one env step: reuse unshifted
             return tr.pack(nodes, acts), lam_w, lam_g
         shifted_nodes = np.vstack([nodes[1:], nodes[-1:]])
         shifted_acts = np.vstack([acts[1:], acts[-1:]])

@@ -18,6 +18,12 @@ Fin models (``fin_mode``):
 Path constraints: |r1| ≤ rail_max (1 − ``rail_margin``) at every sub-step end (where the env
 tests the stops, so the optimum stays off them), the env's envelope |x̃_i| ≤ bound_i at the nodes.
 An optional terminal cost ½ s_Nᵀ S s_N turns the problem into an MPC stage.
+
+Hessian (``hessian``): ``"exact"``, IPOPT's exact Hessian of the Lagrangian, or
+``"gauss-newton"``: the cost is ½‖R(w)‖² (the trapezoid points' weighted x̃, δ, ũ), so
+J_Rᵀ J_R (+ S) approximates it without the residuals' and the defects' curvature; it costs one
+Jacobian sweep instead of second derivatives, is positive semidefinite, and leaves the
+problem's optimum unchanged (only the path to it).
 """
 
 from __future__ import annotations
@@ -36,6 +42,7 @@ N_NODE = dynamics.N_STATE + 1  # x̃ and the applied fin angle
 ENVELOPE = (5.0, math.radians(60.0), 50.0, 50.0, 50.0, 0.5, 50.0)
 """TowFish-v0's default safe envelope on x̃ (depth 10 m / l, 60° pitch, rates ±50, r1/l ±0.5)."""
 CONSTRAINT_GROUPS = ("dynamics", "rail", "fin_rate", "envelope")
+HESSIANS = ("exact", "gauss-newton")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -55,10 +62,13 @@ class ProblemSpec:
     fin_mode: str = "exact"
     rail_margin: float = 1e-3
     terminal: tuple[float, ...] | None = None
+    """Row-major 8×8 weight S of a terminal cost ½ sᵀ S s on the last node, or None."""
     first_dt: float | None = None
     """Period (s) of the first step if it differs from ``dt`` (an MPC whose later model steps are
     longer than the env's period; the first one is the env's own)."""
-    """Row-major 8×8 weight S of a terminal cost ½ sᵀ S s on the last node, or None."""
+    first_substeps: int | None = None
+    """RK4 sub-steps of the first step if they differ from ``n_substeps`` (an MPC whose later,
+    coarser model steps use fewer; the first one stays the env's own)."""
 
     def __post_init__(self) -> None:
         if self.actuators not in ("fins", "mass", "both"):
@@ -70,6 +80,8 @@ class ProblemSpec:
         for name in ("fin_max_deg", "force_max"):
             if getattr(self.limits, name) is None:
                 raise ValueError(f"limits.{name} must be finite: it scales the env action in [-1, 1]")
+        if self.first_substeps is not None and int(self.first_substeps) < 1:
+            raise ValueError(f"first_substeps={self.first_substeps!r} must be >= 1 (or None)")
         if self.terminal is not None and len(self.terminal) != N_NODE * N_NODE:
             raise ValueError(f"terminal must hold {N_NODE * N_NODE} values (8×8), got {len(self.terminal)}")
 
@@ -129,21 +141,27 @@ DEFAULT_IPOPT = {
 class Transcription:
     """The NLP of :class:`ProblemSpec`, built once, solved for any initial node and kick sequence."""
 
-    def __init__(self, spec: ProblemSpec, solver_options: dict | None = None) -> None:
+    def __init__(self, spec: ProblemSpec, solver_options: dict | None = None, hessian: str = "exact") -> None:
+        if hessian not in HESSIANS:
+            raise ValueError(f"hessian={hessian!r} is not allowed; choose one of {HESSIANS}")
         self.spec = spec
+        self.hessian = hessian
         n, na = int(spec.n_steps), spec.n_act
         ns = spec.n_substeps
         free = spec.fin_mode == "free"
+        gn = hessian == "gauss-newton"
         step = casadi_model.step_function(
-            spec.params, spec.limits, spec.speed, spec.dt, ns, spec.q_diag, spec.r_diag, spec.fin_mode
+            spec.params, spec.limits, spec.speed, spec.dt, ns, spec.q_diag, spec.r_diag, spec.fin_mode, gn
         )
         self.step = step
         self.step_first = step
-        if spec.first_dt is not None and spec.first_dt != spec.dt:
+        first_dt = spec.dt if spec.first_dt is None else spec.first_dt
+        first_ns = ns if spec.first_substeps is None else int(spec.first_substeps)
+        if first_dt != spec.dt or first_ns != ns:
             if free:
-                raise ValueError("first_dt is only supported for the env-problem fin modes, not 'free'")
+                raise ValueError("first_dt and first_substeps are only supported for the env-problem fin modes")
             self.step_first = casadi_model.step_function(
-                spec.params, spec.limits, spec.speed, spec.first_dt, ns, spec.q_diag, spec.r_diag, spec.fin_mode
+                spec.params, spec.limits, spec.speed, first_dt, first_ns, spec.q_diag, spec.r_diag, spec.fin_mode, gn
             )
         nodes = ca.MX.sym("nodes", N_NODE, n)
         acts = ca.MX.sym("acts", na, n)
@@ -157,25 +175,31 @@ class Transcription:
         if free:
             args.append(fins)
         if self.step_first is step:
-            xs_next, d_next, cost, rail = step.map(n)(*args)
+            xs_next, d_next, cost, *rest = step.map(n)(*args)
+            rail, res = (ca.vec(r) for r in rest) if gn else (ca.vec(rest[0]), None)
         else:
             head = self.step_first(*[a[:, 0] for a in args])
             tail = step.map(n - 1)(*[a[:, 1:] for a in args]) if n > 1 else [ca.MX(o.size1(), 0) for o in head]
-            xs_next, d_next, cost, rail = (ca.horzcat(h, t) for h, t in zip(head, tail, strict=True))
+            xs_next, d_next, cost = (ca.horzcat(h, t) for h, t in zip(head[:3], tail[:3], strict=True))
+            # the first step may have other sub-steps: stack the per-sub-step outputs as vectors
+            rail, *res = (ca.vertcat(h, ca.vec(t)) for h, t in zip(head[3:], tail[3:], strict=True))
+            res = res[0] if gn else None
         groups = {
             "dynamics": ca.vertcat(
                 ca.vec(nodes[: dynamics.N_STATE, :] - xs_next), ca.vec(nodes[dynamics.N_STATE, :] - d_next)
             ),
-            "rail": ca.vec(rail),
+            "rail": rail,
         }
         if free:
             path = ca.vertcat(prev[dynamics.N_STATE, :], fins)
             groups["fin_rate"] = ca.vec(path[1:, :] - path[:-1, :])
         objective = ca.sum2(cost)
+        terminal = 0
         if spec.terminal is not None:
             s_mat = np.asarray(spec.terminal, dtype=float).reshape(N_NODE, N_NODE)
             last = nodes[:, n - 1]
-            objective = objective + 0.5 * ca.bilin(ca.DM(s_mat), last, last)
+            terminal = 0.5 * ca.bilin(ca.DM(s_mat), last, last)
+            objective = objective + terminal
         self._cost_fn = ca.Function("step_costs", [self._w_of(nodes, acts, fins), par], [cost])
         self.w = self._w_of(nodes, acts, fins)
         self.g = ca.vertcat(*groups.values())
@@ -188,7 +212,23 @@ class Transcription:
         self._bounds(n, na, ns, free)
         opts = dict(DEFAULT_IPOPT)
         opts.update(solver_options or {})
+        if gn:
+            opts["hess_lag"] = self._gauss_newton(res, terminal, par, opts.get("expand", False))
         self.solver = ca.nlpsol("towfish_ocp", "ipopt", {"x": self.w, "p": par, "f": objective, "g": self.g}, opts)
+
+    def _gauss_newton(self, res: ca.MX, terminal, par: ca.MX, expand: bool) -> ca.Function:
+        """IPOPT's ``hess_lag`` (x, p, lam_f, lam_g) -> triu(lam_f (J_Rᵀ J_R + ∇²terminal))."""
+        jac = ca.jacobian(res, self.w)
+        hess = ca.mtimes(jac.T, jac)
+        if not isinstance(terminal, int):
+            hess = hess + ca.hessian(terminal, self.w)[0]
+        lam_f = ca.MX.sym("lam_f")
+        lam_g = ca.MX.sym("lam_g", self.g.numel())
+        fn = ca.Function(
+            "towfish_hess_gn", [self.w, par, lam_f, lam_g], [ca.triu(lam_f * hess)],
+            ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"],
+        )  # fmt: skip
+        return fn.expand() if expand else fn
 
     @staticmethod
     def _w_of(nodes, acts, fins):
