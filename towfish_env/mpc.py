@@ -38,7 +38,12 @@ class MPCConfig:
     """Horizon, discretization and solver settings of :class:`MPCPolicy` (one place)."""
 
     horizon: int = 15
-    """Prediction horizon in model steps: the env's period first, then :meth:`model_period`."""
+    """Longest prediction horizon in model steps: the env's period first, then :meth:`model_period`
+    (cut to ``substep_budget`` by :meth:`horizon_at`)."""
+    substep_budget: int | None = 40
+    """Most RK4 sub-steps over the horizon (a solve's cost is proportional to them): at 0.5 m/s the
+    rail's −16 /s mode needs 5 sub-steps per 0.6 s model step, so the horizon there is 8 steps
+    (4.8 s; 15 steps cost twice the time for 0.01 % of J*); None: always ``horizon``."""
     dt: float = 0.1
     """The env's control period (s)."""
     n_substeps: int = 5
@@ -73,6 +78,13 @@ class MPCConfig:
         period = self.model_period(params, speed)
         units = period * speed / params.length
         return max(1, math.ceil(period / self.substep_max_s - 1e-9), math.ceil(units / self.substep_max_units - 1e-9))
+
+    def horizon_at(self, params: TowFishParams, speed: float) -> int:
+        """Model steps of the horizon at ``speed``: ``horizon``, cut to the sub-step budget."""
+        if self.substep_budget is None:
+            return int(self.horizon)
+        fit = 1 + (int(self.substep_budget) - self.n_substeps) // self.later_substeps(params, speed)
+        return max(1, min(int(self.horizon), fit))
 
     def model_period(self, params: TowFishParams, speed: float) -> float:
         """Period (s) of the model steps after the first at ``speed``."""
@@ -143,7 +155,8 @@ class MPCPolicy:
                 s_mat[: dynamics.N_STATE, : dynamics.N_STATE] = design.riccati
                 terminal = tuple(s_mat.ravel().tolist())
             spec = ProblemSpec(
-                params=self.params, limits=self.limits, speed=key, n_steps=cfg.horizon, actuators=self.actuators,
+                params=self.params, limits=self.limits, speed=key, n_steps=cfg.horizon_at(self.params, key),
+                actuators=self.actuators,
                 dt=cfg.model_period(self.params, key), n_substeps=cfg.later_substeps(self.params, key),
                 q_diag=self.q, r_diag=self.r, fin_mode="smooth", rail_margin=cfg.rail_margin, terminal=terminal,
                 first_dt=cfg.dt, first_substeps=cfg.n_substeps,
