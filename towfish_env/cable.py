@@ -51,12 +51,13 @@ W_C = 13  # damping c (N·s/m)
 W_NCOMP = 14  # number of wave components
 W_TIME = 15  # time since reset at the end of the period (s)
 W_RAMP = 16  # build-up time of the waves (s); 0 = none
-W_CONSTANT = 17  # 1.0: constant tension F̄ toward the moving depressor instead of the elastic cable
+W_CONSTANT = 17  # cable model: 0.0 elastic, 1.0 constant tension F̄ toward the moving depressor, MODEL_LUMPED
 W_FBAR = 18  # F̄ (N)
 W_NEXT = 19  # index into the buffer of the next period's sums; N_BUFFER: buffer used up
 W_POLY = 20  # cubic in the time into the period of the depressor's x (4 coefficients), then z (4)
 W_BUF = 28  # per buffered period: Σ Re Q_x, Σ Re Q_z, −Σ ω Im Q_x, −Σ ω Im Q_z (before the ramp)
 N_BUFFER = 16
+MODEL_LUMPED = 2.0  # W_CONSTANT of the lumped-mass cable (towfish_env.lumped_cable; its block after the amplitudes)
 W_HEAD = W_BUF + 4 * N_BUFFER
 W_PER = 7  # per component, each a block of n: Qx re, Qx im, Qz re, Qz im, rotation re, im, ω
 

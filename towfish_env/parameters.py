@@ -540,10 +540,43 @@ class SecondaryCable:
     at a specific modulus of ≈ 5 N/tex (working-load range of polyester ropes in McKenna,
     Hearle & O'Hear, *Handbook of Fibre Rope Technology*, 2004, ch. 3); an estimate."""
     damping_ratio: float = 0.05
-    """Axial damping as a fraction of critical for the fish's surge mass on the cable's
-    stiffness (-): an assumed internal damping of a synthetic rope; it sets how fast the surge
-    oscillation of the fish on its tether decays (docs/waves.md)."""
+    """Axial damping as a fraction of critical (-): an assumed internal damping of a synthetic
+    rope. ``cable="elastic"``: of the fish's surge mass on the cable's stiffness (how fast the fish's
+    surge on its tether decays); ``cable="lumped"``: of a node's mass on its link's stiffness
+    (docs/waves.md)."""
+
+    diameter: float = 0.008
+    """Rope diameter d (m): the 8 mm rope of ``axial_stiffness``. Used by ``cable="lumped"`` only
+    (mass, added mass and drag per length)."""
+    submerged_weight: float = 0.0
+    """Weight in water per length w (N/m, + sinks): 0, the neutrally buoyant tether (a buoyant
+    jacket over the rope, as the elastic model assumes). ``cable="lumped"`` only."""
+    added_mass_coefficient: float = 1.0
+    """C_a of the rope's cross-section (-): 1, the potential-flow value of a circular cylinder
+    (DNV-RP-C205 (2010) Table D-2). ``cable="lumped"`` applies it in every direction (the
+    tangential added mass is truly ≈ 0; an approximation of a node's mass, stated in docs/waves.md)."""
+    normal_drag_coefficient: float = 1.2
+    """C_n of the quadratic cross-flow drag ½ρ d C_n |u_n| u_n per length (-): 1.2, a circular
+    cylinder at subcritical Reynolds number (Hoerner, *Fluid-Dynamic Drag*, 1965; the cross-flow
+    drag of Fossen, *Handbook of Marine Craft Hydrodynamics and Motion Control*, 2011); an estimate
+    for a rope. ``cable="lumped"``."""
+    tangential_drag_coefficient: float = 0.02
+    """C_t of the skin friction ½ρ π d C_t |u_t| u_t per length, on the wetted perimeter (-): 0.02,
+    the middle of the 0.01-0.03 range of lumped-mass cable models (e.g. Ablow & Schechter, "Numerical
+    simulation of undersea cable dynamics", Ocean Engineering 10, 1983); an estimate, not measured
+    for this rope. ``cable="lumped"``."""
 
     def __post_init__(self) -> None:
         check_range("axial_stiffness", self.axial_stiffness, 0.0, 1e10, open_low=True)
         check_range("damping_ratio", self.damping_ratio, 0.0, 2.0)
+        check_range("diameter", self.diameter, 0.0, 0.2, open_low=True)
+        check_range("submerged_weight", self.submerged_weight, -100.0, 100.0)
+        check_range("added_mass_coefficient", self.added_mass_coefficient, 0.0, 2.0)
+        check_range("normal_drag_coefficient", self.normal_drag_coefficient, 0.0, 3.0)
+        check_range("tangential_drag_coefficient", self.tangential_drag_coefficient, 0.0, 0.2)
+
+    def mass_per_length(self, rho: float = 1025.0, gravity: float = 9.81) -> float:
+        """Mass per length of the lumped cable (kg/m): displaced water plus w/g, plus C_a times the
+        displaced water (added mass)."""
+        displaced = rho * math.pi * self.diameter**2 / 4.0
+        return displaced * (1.0 + self.added_mass_coefficient) + self.submerged_weight / gravity

@@ -16,19 +16,22 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.error import ResetNeeded
 
-from towfish_env import cable, env_kernel, waves, waves_kernel
+from towfish_env import cable, env_kernel, lumped_cable, waves, waves_kernel
 from towfish_env.env_contract import info_from_row
 from towfish_env.env_kernel import C_FBAR, C_JUMP, C_KICKS, C_NONFINITE, C_REWARD, C_TERMINATED, C_VBAR, N_OBS
 from towfish_env.parameters import PrimaryCable, SeaState, SecondaryCable, Vessel, check_flag, check_range
+from towfish_env.towfish import RK4_STABLE_STEP
 from towfish_env.towfish_v1 import TowFishV1Env
 from towfish_env.vector import TowFishVectorEnv
 
-CABLE_MODELS = ("elastic", "constant")
+CABLE_MODELS = ("elastic", "constant", "lumped")
 DEFAULT_SEA_STATE = 4
 TENSION_OBS_BOUND = 1000.0
 """Bound of the tension observation T/F̄ − 1 (the load cell saturates there)."""
 MAX_STATIC_STRETCH = 0.1
 """Largest static stretch F̄/EA accepted: a cable that stretches more is mis-specified."""
+DEFAULT_SEGMENTS = 8
+"""Links of the lumped cable (``cable_segments``)."""
 WAVE_INFO = ("tension_N", "cable_slack", "depressor_x_m", "depressor_z_m", "along_track_m")
 """Keys the waves env adds to TowFish-v1's info."""
 _UNSET: Any = object()
@@ -70,8 +73,30 @@ def fill_waves_row(row: np.ndarray, env: TowFishWavesEnv, fbar: float) -> None:
     row[cable.W_K] = ea / row[cable.W_L0]
     row[cable.W_C] = 2.0 * env.secondary_cable.damping_ratio * math.sqrt(row[cable.W_K] * env.params.m1)
     row[cable.W_RAMP] = env.wave_ramp_s
-    row[cable.W_CONSTANT] = 1.0 if env.cable == "constant" else 0.0
+    row[cable.W_CONSTANT] = {"elastic": 0.0, "constant": 1.0, "lumped": cable.MODEL_LUMPED}[env.cable]
     row[cable.W_FBAR] = fbar
+    if env.cable == "lumped":
+        n_comp = 0 if env.sea is None else env.sea.n_components
+        b = cable.W_HEAD + cable.W_PER * n_comp
+        row[b : b + lumped_cable.L_HEAD] = env._lumped_constants(row[cable.W_L0])
+
+
+def lumped_constants(sc: SecondaryCable, segments: int, unstretched: float, rho: float, gravity: float) -> np.ndarray:
+    """The scalar columns of the lumped block (:mod:`towfish_env.lumped_cable`) for a cable of
+    unstretched length ``unstretched`` in ``segments`` links; the depressor's offset is left 0."""
+    l0 = unstretched / segments
+    k = sc.axial_stiffness / l0
+    mass = sc.mass_per_length(rho, gravity) * l0
+    out = np.zeros(lumped_cable.L_HEAD)
+    out[lumped_cable.L_NSEG] = segments
+    out[lumped_cable.L_L0] = l0
+    out[lumped_cable.L_K] = k
+    out[lumped_cable.L_C] = 2.0 * sc.damping_ratio * math.sqrt(k * mass)
+    out[lumped_cable.L_MASS] = mass
+    out[lumped_cable.L_KN] = 0.5 * rho * sc.diameter * sc.normal_drag_coefficient * l0
+    out[lumped_cable.L_KT] = 0.5 * rho * math.pi * sc.diameter * sc.tangential_drag_coefficient * l0
+    out[lumped_cable.L_WEIGHT] = sc.submerged_weight * l0
+    return out
 
 
 def fill_sea(
@@ -152,6 +177,7 @@ class TowFishWavesEnv(TowFishV1Env):
         secondary_cable: SecondaryCable | dict | None = None,
         observe_tension: bool = False,
         wave_ramp_s: float = 10.0,
+        cable_segments: int = DEFAULT_SEGMENTS,
         **kwargs: Any,
     ) -> None:
         super().__init__(render_mode=render_mode, **kwargs)
@@ -173,8 +199,12 @@ class TowFishWavesEnv(TowFishV1Env):
                 f"secondary_cable.axial_stiffness={ea!r} N stretches the cable by {fmax / ea:.1%} at the tow "
                 f"force {fmax:.4g} N; allowed range [{MAX_STATIC_STRETCH**-1 * fmax:.4g}, 1e10] N"
             )
+        lo, hi = lumped_cable.MIN_SEGMENTS, lumped_cable.MAX_SEGMENTS
+        self.cable_segments = int(check_range("cable_segments", cable_segments, lo, hi, integer=True))
+        if self.cable == "lumped":
+            self._check_lumped_step()
         n = 0 if self.sea is None else self.sea.n_components
-        self._waves = np.zeros((1, cable_width(n)))
+        self._waves = np.zeros((1, cable_width(n, self.cable_segments if self.cable == "lumped" else 0)))
         self._scratch = cable_scratch()
         self._chain = waves_kernel.pack_chain(self.vessel, self.primary_cable)
         if self.observe_tension:
@@ -182,6 +212,43 @@ class TowFishWavesEnv(TowFishV1Env):
             high = np.append(self.observation_space.high, TENSION_OBS_BOUND).astype(np.float32)
             self.observation_space = spaces.Box(low, high, dtype=np.float32)
             self._obs = np.zeros((1, N_OBS + 1), dtype=np.float32)
+
+    def _lumped_constants(self, unstretched: float) -> np.ndarray:
+        return lumped_constants(
+            self.secondary_cable, self.cable_segments, unstretched, self.params.rho, self.params.gravity
+        )
+
+    def _check_lumped_step(self) -> None:
+        """Refuse a lumped cable whose links or cross-flow drag are too fast for RK4 at dt/n_substeps."""
+        rates = self._rates_for(self.cable_segments)
+        mass = rates[2]
+        rate = lumped_cable.fastest_rate(*rates)
+        h = self.dt / self.n_substeps
+        if h * rate > RK4_STABLE_STEP:
+            need = math.ceil(self.dt * rate / RK4_STABLE_STEP)
+            fewer = next(
+                (
+                    n
+                    for n in range(self.cable_segments - 1, lumped_cable.MIN_SEGMENTS - 1, -1)
+                    if h * lumped_cable.fastest_rate(*self._rates_for(n)) <= RK4_STABLE_STEP
+                ),
+                None,
+            )
+            alt = f", or cable_segments <= {fewer}" if fewer is not None else ""
+            raise ValueError(
+                f"cable='lumped' with cable_segments={self.cable_segments}: the cable's fastest rate "
+                f"({rate:.4g} 1/s: the links' axial mode, EA={self.secondary_cable.axial_stiffness:.4g} N on "
+                f"{mass:.3g} kg nodes, or the cross-flow drag at {self.speed_range[1]:g} m/s) needs "
+                f"dt / n_substeps <= {RK4_STABLE_STEP / rate:.3g} s for RK4, got {h:.3g} s: "
+                f"use n_substeps >= {need} for dt={self.dt:g}{alt}"
+            )
+
+    def _rates_for(self, segments: int) -> tuple[float, float, float, float, float]:
+        """(k, c, node mass, kn, top speed) of a lumped cable of ``segments`` links: fastest_rate's inputs."""
+        c = lumped_constants(self.secondary_cable, segments, self.params.cable_length, self.params.rho,
+                             self.params.gravity)  # fmt: skip
+        lc = lumped_cable
+        return c[lc.L_K], c[lc.L_C], c[lc.L_MASS], c[lc.L_KN], self.speed_range[1]
 
     def _pack_config(self) -> None:
         # The kernel checks the first nine observations; the tension is appended outside it.
@@ -264,9 +331,10 @@ class TowFishWavesEnv(TowFishV1Env):
         return self._obs[0].copy(), w[C_REWARD], terminated, False, info
 
 
-def cable_width(n_components: int) -> int:
-    """Columns of the waves array for ``n_components`` wave components."""
-    return cable.waves_width(n_components)
+def cable_width(n_components: int, segments: int = 0) -> int:
+    """Columns of the waves array for ``n_components`` wave components and a lumped cable of
+    ``segments`` links (0: elastic or constant)."""
+    return cable.waves_width(n_components) + lumped_cable.block_width(segments)
 
 
 def cable_scratch() -> np.ndarray:

@@ -18,7 +18,7 @@ import numpy as np
 from numba import njit
 from numba.extending import register_jitable
 
-from towfish_env import cable, dynamics, waves
+from towfish_env import cable, dynamics, lumped_cable, waves
 from towfish_env.env_kernel import (
     C_COST,
     C_DELTA,
@@ -69,17 +69,30 @@ def _advance_waves(work, obs, actions, cfg, stepping, waves, scratch):
         force_scale = cfg[K_MASS] * vbar * vbar / length
         cmd = work[e, C_DELTA_CMD]
         force = work[e, C_U_MBAR]
-        delta, cost, hit = cable.period_cable(
-            work[e, 0 : dynamics.N_STATE], row, work[e, C_DELTA], cmd, vbar, force, p, dt, n_sub,
-            force_scale, q, r, scratch,
-        )  # fmt: skip
+        if row[cable.W_CONSTANT] == cable.MODEL_LUMPED:
+            b = lumped_cable.base_of(row)
+            nodes = row[b + lumped_cable.L_HEAD :].copy()
+            delta, cost, hit = lumped_cable.period_lumped(
+                work[e, 0 : dynamics.N_STATE], row, work[e, C_DELTA], cmd, vbar, force, p, dt, n_sub,
+                force_scale, q, r, scratch,
+            )  # fmt: skip
+            if not np.all(np.isfinite(row[b + lumped_cable.L_HEAD :])):
+                work[e, 0] = math.nan  # a blown-up node: the fish's finiteness check restores the row
+        else:
+            nodes = row[:0].copy()
+            delta, cost, hit = cable.period_cable(
+                work[e, 0 : dynamics.N_STATE], row, work[e, C_DELTA], cmd, vbar, force, p, dt, n_sub,
+                force_scale, q, r, scratch,
+            )  # fmt: skip
         work[e, C_DELTA] = delta
         work[e, C_COST] = cost
         work[e, C_HIT] = hit
         _finish_row(work, e, obs, prev, tmp, cfg)
-        if work[e, C_NONFINITE] != 0.0:  # the state was restored: so are ξ and the tension
+        if work[e, C_NONFINITE] != 0.0:  # the state was restored: so are ξ, the nodes and the tension
             row[cable.W_XI] = xi_before
             row[cable.W_TENSION] = 0.0
+            if nodes.shape[0] > 0:
+                row[lumped_cable.base_of(row) + lumped_cable.L_HEAD :] = nodes
     return -1
 
 
@@ -115,6 +128,14 @@ def reset_waves_rows(waves, work, cfg, rows):
         cable.depressor_end(row)
         for i in range(4):
             row[cable.W_DEP0 + i] = row[cable.W_DEP1 + i]
+        if row[cable.W_CONSTANT] == cable.MODEL_LUMPED:
+            x = work[e, : dynamics.N_STATE]
+            n = int(row[lumped_cable.base_of(row) + lumped_cable.L_NSEG])
+            links = np.empty((n, 3))
+            tension = lumped_cable.reset_row(row, x, p, work[e, C_VBAR], row[cable.W_FBAR], np.empty(4), links)
+            row[cable.W_TENSION] = tension
+            row[cable.W_SLACK] = 1.0 if tension <= 0.0 else 0.0
+            continue
         theta = work[e, 1]
         dz = row[cable.W_DEP1 + 1] - (work[e, 0] - half_l * np.sin(theta))
         along = np.sqrt(max(reach * reach - dz * dz, 0.0))
