@@ -29,7 +29,7 @@ import sys
 import time
 from pathlib import Path
 
-from towfish_agents.evaluation import Evaluation, evaluate
+from towfish_agents.evaluation import Evaluation, evaluate, read_episodes
 from towfish_agents.metrics import (
     METRICS,
     SETTLING_BAND,
@@ -128,6 +128,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="repeatable: compare every other policy against this one (added if missing), e.g. mpc on "
         "impulse scenarios; default: learned policies against the LQRs",
     )
+    parser.add_argument(
+        "--reuse-episodes",
+        type=Path,
+        metavar="CSV",
+        help="episodes.csv of an earlier run: its (speed, scenario, policy) episodes with the same seeds are "
+        "taken instead of run again (e.g. the MPC's); they are not plotted",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar, no tables on stdout")
 
 
@@ -149,6 +156,7 @@ def run(args: argparse.Namespace) -> int:
             progress=not args.quiet,
             off_distribution=args.off_distribution,
             references=args.reference,
+            reuse=read_episodes(args.reuse_episodes) if args.reuse_episodes is not None else None,
         )
     except (ValueError, FileNotFoundError) as exc:
         print(f"towfish evaluate: error: {exc}", file=sys.stderr)
@@ -192,6 +200,8 @@ def _command(args: argparse.Namespace) -> str:
         parts.append("--off-distribution")
     for r in args.reference or []:
         parts.append(f"--reference {shlex.quote(r)}")
+    if args.reuse_episodes is not None:
+        parts.append(f"--reuse-episodes {shlex.quote(str(args.reuse_episodes))}")
     if args.optimum_cache is not None:
         parts.append(f"--optimum-cache {shlex.quote(str(args.optimum_cache))}")
     parts.append(f"--out {shlex.quote(str(args.out))}")

@@ -3,9 +3,12 @@ through the one episode loop, into an :class:`Evaluation` record (no files, no p
 
 from __future__ import annotations
 
+import csv
 import dataclasses
 import sys
 from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
 
 from towfish_agents.metrics import episode_metrics, paired_comparison, summarize
 from towfish_agents.policy_specs import Entry, learned_limits_warning, make_entry, trained_speeds
@@ -56,6 +59,7 @@ def evaluate(
     auto_reference: bool = True,
     off_distribution: bool = False,
     references: Sequence[str] | None = None,
+    reuse: dict[tuple[float, str, str], list[dict]] | None = None,
 ) -> Evaluation:
     """Evaluate every policy of ``specs`` (CLI specs or ready :class:`Entry` objects) on the
     suite's scenarios at ``speeds``.
@@ -65,6 +69,9 @@ def evaluate(
     A learned policy only runs at speeds inside its training range unless ``off_distribution``.
     ``references``: specs (added if missing) every other policy is compared against instead,
     e.g. ``["mpc"]`` on the impulse scenarios, where the MPC is the causal reference.
+    ``reuse``: episodes of an earlier evaluation (:func:`read_episodes`) taken instead of running a
+    (speed, scenario, policy) again, where they hold exactly that scenario's seeds (no trajectories:
+    those runs are not plotted).
     """
     suite = load_suite(suite) if isinstance(suite, str) else suite
     speeds = [suite.check_speed(v) for v in speeds]
@@ -110,8 +117,12 @@ def evaluate(
                 warned.add(e.label)
         if hasattr(bar, "set_postfix_str"):
             bar.set_postfix_str(f"{sc.speed:g} m/s {sc.id} {e.label}")
-        batch = run_scenario(e, sc)
         key = (sc.speed, sc.id, e.label)
+        earlier = (reuse or {}).get(key)
+        if earlier is not None and tuple(ep["seed"] for ep in earlier) == tuple(sc.seeds):
+            results[key] = earlier
+            continue
+        batch = run_scenario(e, sc)
         batches[key] = batch
         results[key] = episode_metrics(batch)
     summary = summarize(results)
@@ -120,6 +131,30 @@ def evaluate(
         r["scenario_settling"] = r["scenario"] in settling_ids
     comparison = paired_comparison(results, reference_pairs(entries, ref_entries), suite.goal_scenarios)
     return Evaluation(suite, entries, speeds, batches, results, summary, comparison, skipped)
+
+
+def read_episodes(path: str | Path) -> dict[tuple[float, str, str], list[dict]]:
+    """The episodes of an earlier evaluation's ``episodes.csv`` by (speed, scenario, policy), typed
+    as :func:`towfish_agents.metrics.episode_metrics` returns them (floats to the CSV's 6 digits)."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"--reuse-episodes: no such file {path}")
+    out: dict[tuple[float, str, str], list[dict]] = {}
+    with path.open(newline="") as fh:
+        reader = csv.DictReader(fh)
+        missing = {"speed", "scenario", "policy", "seed", "J", "failed", "steps"} - set(reader.fieldnames or ())
+        if missing:
+            raise ValueError(
+                f"--reuse-episodes: {path} is not an episodes.csv of `towfish evaluate` (no {sorted(missing)})"
+            )
+        for row in reader:
+            ep: dict[str, Any] = {}
+            for k, v in row.items():
+                if k in ("speed", "scenario", "policy"):
+                    continue
+                ep[k] = int(v) if k in ("seed", "steps") else (v == "True") if k == "failed" else float(v)
+            out.setdefault((float(row["speed"]), row["scenario"], row["policy"]), []).append(ep)
+    return out
 
 
 def _progress(plan, enabled: bool):
@@ -132,4 +167,4 @@ def _progress(plan, enabled: bool):
     return tqdm(plan, desc="evaluate", unit="run", file=sys.stderr)
 
 
-__all__ = ["Evaluation", "evaluate", "reference_pairs"]
+__all__ = ["Evaluation", "evaluate", "read_episodes", "reference_pairs"]

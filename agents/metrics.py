@@ -256,7 +256,7 @@ def robustness_rows(
                 "policy": label,
                 "n": len(eps),
                 "failure_rate_pct": 100.0 * float(np.mean([e["failed"] for e in eps])),
-                "at_limit_pct": float(np.mean(at_limit_percent(batches[key]))),
+                "at_limit_pct": float(np.mean(at_limit_percent(batches[key]))) if key in batches else math.nan,
                 "J_mean": float(np.mean(j)),
                 "J_cvar5": cvar(j),
             }

@@ -352,3 +352,25 @@ def test_optimum_table_puts_every_policy_above_the_committed_j_star(tmp_path):
         assert float(r["J"]) >= j_star * (1 - 1e-6), r["policy"]
         assert f"{float(r['J']) / j_star:.3f}" in text
     assert "geometric mean" in text and "J / J*" in text
+
+
+def test_reused_episodes_stand_in_for_a_run_and_pair_like_it(tmp_path):
+    """--reuse-episodes: a policy's episodes from an earlier episodes.csv replace running it (same
+    seeds only), and the paired ratios equal those of the run that produced them (6-digit CSV)."""
+    base = ["evaluate", "--speed", "0.5", "--scenario", "kicks", "--episodes", "2", "--no-plots", "--quiet"]
+    first = tmp_path / "first"
+    assert cli_main([*base, "--policy", "lqr:both:clipped", "--reference", "lqr", "--out", str(first)]) == 0
+    reused = ev.read_episodes(first / "episodes.csv")
+    assert set(reused) == {(0.5, "kicks", "lqr:both:clipped"), (0.5, "kicks", f"lqr:both:{LQRPolicy.default_variant}")}
+    out = ev.evaluate(["lqr:both:clipped"], [0.5], episodes=2, scenarios=["kicks"], progress=False,
+                      references=["lqr"], reuse=reused)  # fmt: skip
+    assert not out.batches  # nothing was run
+    again = list(csv.DictReader((first / "comparison.csv").open()))
+    row = next(r for r in out.comparison if r["scenario"] == "kicks")
+    assert row["ratio"] == pytest.approx(float(next(r for r in again if r["scenario"] == "kicks")["ratio"]), rel=1e-5)
+    other_seeds = ev.evaluate(
+        ["lqr:both:clipped"], [0.5], episodes=1, scenarios=["kicks"], progress=False, reuse=reused
+    )
+    assert other_seeds.batches  # one episode instead of two: the reused pair does not match, so it ran
+    with pytest.raises(ValueError, match=r"is not an episodes\.csv of `towfish evaluate`"):
+        ev.read_episodes(first / "comparison.csv")
