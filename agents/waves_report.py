@@ -12,6 +12,11 @@ the one episode loop (:func:`towfish_agents.rollout.run_episodes`), discards the
   cable would see), per sea state, speed and policy;
 * ``psd_<speed>.png``: Welch PSDs of the fish's pitch and depth with the depressor's heave PSD;
 * ``tension_<speed>.png``: cable tension histories in sea state 5.
+
+``--compare-cables`` instead writes ``cable_comparison.md``: sea state 5 at both speeds, the passive
+fish and the two ``lqr:both`` variants on each cable model (constant, elastic, lumped), all at
+``n_substeps`` = 20 (what the 8-link lumped cable needs at dt = 0.1 s): pitch RMS, slack share,
+peak and std of the nose tension and the env's µs per step (zero actions, policy excluded).
 """
 
 from __future__ import annotations
@@ -57,6 +62,8 @@ def run(episodes: int, steps: int, skip_s: float, cable: str = "elastic") -> dic
                 policy = resolve_policy(spec, scenario.params, scenario.limits)
                 actuators = getattr(policy, "actuators", "both")
                 kwargs = {**scenario.env_kwargs, "cable": cable}
+                if cable == "lumped":  # the 8-link cable's links need the finer RK4 sub-step
+                    kwargs["n_substeps"] = COMPARE_SUBSTEPS
                 env = gym.make(scenario.env_id, speed=speed, actuators=actuators, max_episode_steps=steps, **kwargs)
                 batch = run_episodes(policy, [env], seeds, scenario.reset_options, spec, extra_traces=EXTRA)
                 env.close()
@@ -83,6 +90,64 @@ def run(episodes: int, steps: int, skip_s: float, cable: str = "elastic") -> dic
                 }
                 print(f"{speed} m/s SS{ss} {spec}: ratio {sigma_theta / forcing:.3f}")
     return out
+
+
+COMPARE_SUBSTEPS = 20
+COMPARE_POLICIES = ("passive", "lqr:both:lowgain", "lqr:both:clipped")
+
+
+def _us_per_step(env_id: str, speed: float, kwargs: dict, steps: int = 1000) -> float:
+    """µs per env step, zero actions (the env alone), one seeded episode."""
+    import time
+
+    env = gym.make(env_id, speed=speed, **kwargs).unwrapped
+    env.reset(seed=0)
+    action = np.zeros(env.action_space.shape)
+    start = time.perf_counter()
+    for _ in range(steps):
+        if env.step(action)[2]:
+            env.reset()
+    return (time.perf_counter() - start) / steps * 1e6
+
+
+def compare_cables(episodes: int, steps: int, skip_s: float, out: Path, command: str) -> None:
+    """Sea state 5, both speeds: the three cable models side by side (module docstring)."""
+    suite = load_suite(SUITE)
+    lines = [
+        "# Waves: the secondary-cable models on the same seas (sea state 5)",
+        "",
+        f"Command: `{command}`. {episodes} seas × {steps} steps, the first {skip_s:g} s discarded; "
+        f"n_substeps = {COMPARE_SUBSTEPS} for every model. Slack %: share of steps in which the (nose) link "
+        "went slack at a sub-step; µs/step: the env alone, zero actions.",
+        "",
+        "| V̄ (m/s) | cable | policy | σ_θ (°) | slack % | mean T (N) | std T (N) | max T (N) | failed | µs/step |",
+        "|---:|---|---|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for speed in (0.5, 3.0):
+        scenario = next(s for s in suite.scenarios(speed) if s.id == "ss5")
+        seeds = scenario.seeds[:episodes]
+        for model in ("constant", "elastic", "lumped"):
+            kwargs = {**scenario.env_kwargs, "cable": model, "n_substeps": COMPARE_SUBSTEPS}
+            us = _us_per_step(scenario.env_id, speed, kwargs)
+            for spec in COMPARE_POLICIES:
+                policy = resolve_policy(spec, scenario.params, scenario.limits)
+                actuators = getattr(policy, "actuators", "both")
+                env = gym.make(scenario.env_id, speed=speed, actuators=actuators, max_episode_steps=steps, **kwargs)
+                traces = (*EXTRA, "cable_slack")
+                batch = run_episodes(policy, [env], seeds, scenario.reset_options, spec, extra_traces=traces)
+                env.close()
+                k0 = round(skip_s / batch.dt)
+                theta = batch.traces["theta_deg"][:, k0:]
+                tension = batch.traces["tension_N"][:, k0:]
+                slack = batch.traces["cable_slack"][:, k0:]
+                lines.append(
+                    f"| {speed:g} | {model} | `{spec}` | {np.nanstd(theta):.4f} | {100 * np.nanmean(slack):.0f} | "
+                    f"{np.nanmean(tension):.2f} | {np.nanstd(tension):.1f} | {np.nanmax(tension):.1f} | "
+                    f"{int(batch.failed.sum())} | {us:.1f} |"
+                )
+                print(lines[-1])
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "cable_comparison.md").write_text("\n".join(lines) + "\n")
 
 
 def write(results: dict, out: Path, command: str) -> None:
@@ -177,7 +242,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--steps", type=int, default=3000, help="steps per episode (10 Hz)")
     parser.add_argument("--skip", type=float, default=20.0, help="seconds discarded at the start")
     parser.add_argument("--out", type=Path, default=Path("docs/figures/waves"))
-    parser.add_argument("--cable", choices=("elastic", "constant"), default="elastic", help="secondary cable model")
+    parser.add_argument(
+        "--cable", choices=("elastic", "constant", "lumped"), default="elastic", help="secondary cable model"
+    )
+    parser.add_argument("--compare-cables", action="store_true", help="sea state 5, the three cable models")
     args = parser.parse_args(argv)
     import torch
 
@@ -186,6 +254,14 @@ def main(argv: list[str] | None = None) -> int:
         f"python -m towfish_agents.waves_report --episodes {args.episodes} --steps {args.steps} "
         f"--skip {args.skip:g} --out {args.out}" + ("" if args.cable == "elastic" else f" --cable {args.cable}")
     )
+    if args.compare_cables:
+        command = (
+            f"python -m towfish_agents.waves_report --compare-cables --episodes {args.episodes} "
+            f"--steps {args.steps} --skip {args.skip:g} --out {args.out}"
+        )
+        compare_cables(args.episodes, args.steps, args.skip, args.out, command)
+        print(f"wrote {args.out / 'cable_comparison.md'}")
+        return 0
     write(run(args.episodes, args.steps, args.skip, args.cable), args.out, command)
     print(f"wrote {args.out}")
     return 0

@@ -150,8 +150,11 @@ class TowFishWavesEnv(TowFishV1Env):
     * ``sea_state``: a code 2-8 of :data:`towfish_env.parameters.SEA_STATE_TABLE` (default 4),
       or ``None`` for a calm sea; ``waves``: a :class:`SeaState` or a dict of its fields
       (``hs``, ``tp``, ``gamma``, ``n_components``, ...) instead.
-    * ``cable``: ``"elastic"`` (default) or ``"constant"`` (tension F̄ along the line to the
-      moving depressor: the paper's model with the depressor moving).
+    * ``cable``: ``"elastic"`` (default), ``"constant"`` (tension F̄ along the line to the
+      moving depressor: the paper's model with the depressor moving) or ``"lumped"`` (the cable as
+      ``cable_segments`` links, 2-64, default 8, with point masses and drag,
+      :mod:`towfish_env.lumped_cable`; its stiff links need ``n_substeps`` >= 18 at dt = 0.1 s for
+      8 links, and the env says so).
     * ``vessel``, ``primary_cable``, ``secondary_cable``: :class:`Vessel`, :class:`PrimaryCable`,
       :class:`SecondaryCable` or dicts of their fields.
     * ``observe_tension``: add the load-cell tension to the observation.
