@@ -28,7 +28,11 @@ ROOT = Path(__file__).resolve().parents[1]
 LIMITS = {"kick_rate": 0.0, "fin_max_deg": 25.0, "fin_rate_deg_s": 60.0, "rail_max": 0.25, "force_max": 200.0}
 
 
-def run_speed(speed: float, steps: int) -> dict:
+BEST_AGENT = {3.0: "pretrained:ppo_residual_search", 0.5: "pretrained:ppo_residual_sampling"}
+"""The best shipped agent per speed (suite_v1's goal ratios), drawn beside the optimum."""
+
+
+def run_speed(speed: float, steps: int, full_horizon: bool = False) -> dict:
     ep = optimum.Episode(
         speed=speed, env_kwargs=LIMITS, reset_options={"initial_pitch_deg": 15.0}, seed=24004, max_steps=steps
     )
@@ -40,8 +44,22 @@ def run_speed(speed: float, steps: int) -> dict:
     runs = {"optimum": optimum.rollout(ep, actions=res.actions), "mpc": optimum.rollout(ep, mpc)}
     for variant in ("lowgain", "clipped"):
         runs[f"lqr_{variant}"] = optimum.rollout(ep, LQRPolicy("both", variant))
+    if speed in BEST_AGENT:
+        from towfish_agents.policy_specs import resolve_policy
+
+        runs["agent"] = optimum.rollout(ep, resolve_policy(BEST_AGENT[speed]))
+    full = {}
+    if full_horizon:  # the same MPC without the sub-step budget: what the budget costs in J
+        config = MPCConfig(substep_budget=None)
+        wide = MPCPolicy(config=config)
+        wide.problem(speed)
+        j_full = optimum.rollout(ep, wide).cost
+        full = {"horizon": config.horizon, "j": j_full, "cpu_ms_median": 1e3 * float(np.median(wide.solve_cpu)),
+                "cpu_ms_p99": 1e3 * float(np.percentile(wide.solve_cpu, 99))}  # fmt: skip
     wall, cpu = np.asarray(mpc.solve_times), np.asarray(mpc.solve_cpu)
     return {
+        "mpc_horizon": mpc.config.horizon_at(mpc.params, speed),
+        "mpc_full_horizon": full,
         "speed": speed,
         "steps": steps,
         "j_star": res.j_star,
@@ -69,12 +87,17 @@ def plot(results: list[dict], path: Path) -> None:
     keys = ("theta_deg", "depth_m", "fin_deg", "force_n")
     labels = ("pitch θ (deg)", "depth b3 (m)", "applied fin δS (deg)", "mass force u (N)")
     style = {"optimum": ("k", "-", "J* (clairvoyant optimum)"), "mpc": ("C3", "--", "MPC"),
-             "lqr_lowgain": ("C0", "-", "LQR lowgain"), "lqr_clipped": ("C2", ":", "LQR clipped")}  # fmt: skip
+             "lqr_lowgain": ("C0", "-", "LQR lowgain"), "lqr_clipped": ("C2", ":", "LQR clipped"),
+             "agent": ("C1", "-.", "best agent")}  # fmt: skip
     fig, axes = plt.subplots(len(keys), len(results), figsize=(6 * len(results), 9), sharex="col", squeeze=False)
     for col, res in enumerate(results):
         for row, key in enumerate(keys):
             ax = axes[row, col]
             for name, (color, ls, label) in style.items():
+                if name not in res["traces"]:
+                    continue
+                if name == "agent":
+                    label = BEST_AGENT[res["speed"]].split(":", 1)[1]
                 y = np.asarray(res["traces"][name][key])
                 t = np.arange(len(y)) * 0.1
                 ax.plot(
@@ -95,26 +118,40 @@ def main() -> None:
     parser.add_argument("--speeds", type=float, nargs="+", default=[3.0, 0.5])
     parser.add_argument("--steps", type=int, default=200)
     parser.add_argument("--write", action="store_true", help="write benchmarks/results/mpc.* and the figure")
+    parser.add_argument(
+        "--full-horizon", action="store_true", help="also run the MPC without its sub-step budget (15 steps)"
+    )
     args = parser.parse_args()
-    results = [run_speed(v, args.steps) for v in args.speeds]
+    results = [run_speed(v, args.steps, args.full_horizon) for v in args.speeds]
+    flags = f"--steps {args.steps}{' --full-horizon' if args.full_horizon else ''} --write"
+    nice = os.nice(0)
     lines = [
-        f"Command: `nice -n 10 python benchmarks/bench_mpc.py --speeds {' '.join(f'{v:g}' for v in args.speeds)} "
-        f"--steps {args.steps} --write` ({platform.machine()}, {os.cpu_count()} cores, shared, load average "
+        f"Command: `nice -n {nice} python benchmarks/bench_mpc.py --speeds {' '.join(f'{v:g}' for v in args.speeds)} "
+        f"{flags}` ({platform.machine()}, {os.cpu_count()} cores, shared, load average "
         f"{os.getloadavg()[0]:.1f} at the end)",
         "",
-        "| speed | steps | J* | J MPC / J* | J LQR lowgain / J* | J LQR clipped / J* | MPC wall median / p99 (ms) "
-        "| MPC CPU median / p99 (ms) | IPOPT iter. (median) | MPC solver failures |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| speed | steps | J* | MPC horizon | J MPC / J* | J LQR lowgain / J* | J LQR clipped / J* | J agent / J* "
+        "| MPC wall median / p99 (ms) | MPC CPU median / p99 (ms) | IPOPT iter. (median) | MPC solver failures |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in results:
         j = r["j"]
         lines.append(
-            f"| {r['speed']:g} | {r['steps']} | {r['j_star']:.4f} | {j['mpc'] / r['j_star']:.4f} | "
+            f"| {r['speed']:g} | {r['steps']} | {r['j_star']:.4f} | {r['mpc_horizon']} "
+            f"| {j['mpc'] / r['j_star']:.4f} | "
             f"{j['lqr_lowgain'] / r['j_star']:.4f} | {j['lqr_clipped'] / r['j_star']:.4f} | "
+            f"{j['agent'] / r['j_star'] if 'agent' in j else float('nan'):.4f} | "
             f"{r['mpc_wall_ms']['median']:.0f} / {r['mpc_wall_ms']['p99']:.0f} | "
             f"{r['mpc_cpu_ms']['median']:.0f} / {r['mpc_cpu_ms']['p99']:.0f} | {r['mpc_iterations_median']:.0f} | "
             f"{r['mpc_failures']} |"
         )
+    for r in results:
+        f = r["mpc_full_horizon"]
+        if f:
+            lines.append(
+                f"\nWithout the sub-step budget at {r['speed']:g} m/s ({f['horizon']} steps): J MPC / J* "
+                f"{f['j'] / r['j_star']:.4f}, CPU median / p99 {f['cpu_ms_median']:.0f} / {f['cpu_ms_p99']:.0f} ms."
+            )
     print("\n".join(lines))
     if args.write:
         out = ROOT / "benchmarks" / "results"
