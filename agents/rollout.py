@@ -98,6 +98,9 @@ def run_episodes(
         raise ValueError("the envs need a max_episode_steps (gym.make sets it for TowFish-v0)")
     if batched is None:
         batched = predicts_batches(policy, n_act, envs[0].observation_space.shape[0])
+    forget = getattr(policy, "reset_episodes", None)
+    if callable(forget):  # a stateful policy (the MPC's warm starts): nothing carries over from earlier episodes
+        forget()
     trace_keys = (*TRACE_KEYS, *extra_traces)
     traces = {k: np.full((n, horizon + 1), np.nan) for k in trace_keys}
     flags = {k: np.full((n, horizon), np.nan) for k in FLAG_KEYS}

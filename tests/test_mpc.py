@@ -88,3 +88,21 @@ def test_gauss_newton_and_coarse_substeps_reach_the_exact_plan():
     assert sols["coarse"].objective == pytest.approx(sols["exact"].objective, rel=0.05)
     with pytest.raises(ValueError, match="hessian"):
         MPCPolicy(config=MPCConfig(hessian="bfgs")).problem(3.0)
+
+
+def test_a_new_episode_never_starts_from_another_episodes_plan():
+    """After an episode near trim, a 20° start is solved from the LQR's cold start, exactly as by a
+    fresh MPC (a trim plan as warm start once cost 50 % of J* at 3 m/s), and the episode loop's
+    ``reset_episodes`` forgets every plan."""
+    import gymnasium as gym
+
+    env = gym.make("TowFish-v0", speed=3.0, kick_rate=0.0)
+    trim, _ = env.reset(seed=0, options={"initial_pitch_deg": 0.0})
+    pitched, _ = env.reset(seed=0, options={"initial_pitch_deg": 20.0})
+    used = MPCPolicy()
+    used.predict(trim)
+    assert len(used._plans) == 1
+    fresh = MPCPolicy()
+    assert np.array_equal(used.predict(pitched)[0], fresh.predict(pitched)[0])
+    used.reset_episodes()
+    assert not used._plans

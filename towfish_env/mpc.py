@@ -32,6 +32,8 @@ from towfish_env.lqr import ACTUATOR_INPUTS, LQRPolicy, lqr_design
 from towfish_env.parameters import PAPER_Q, PAPER_R, SPEED_HALF, SPEED_MID, SPEED_RANGE, ActuatorLimits, TowFishParams
 from towfish_env.transcription import N_NODE, ProblemSpec, Transcription
 
+_MATCHED = [0, 1, 3, 4, 5, 6]  # x̃ without the pitch rate Ω2 (index 2)
+
 
 @dataclasses.dataclass(frozen=True)
 class MPCConfig:
@@ -68,8 +70,11 @@ class MPCConfig:
     max_iter: int = 60
     max_cpu_time: float = 2.0
     """CPU seconds IPOPT may spend on one step; then the shifted plan (or the LQR) acts."""
-    warm_match: float = 0.5
-    """Largest distance (nondimensional, max-norm) of a stored plan's next node to reuse it."""
+    warm_match: float = 0.05
+    """Largest distance (nondimensional, max-norm over x̃ without the pitch rate, which an unknown
+    kick changes by up to ~1) of a stored plan's next node to reuse it. Tight, so that an episode
+    never starts from another episode's plan (a 20° start warm-started from a trim plan cost 50 %
+    of J* at 3 m/s)."""
 
     def later_substeps(self, params: TowFishParams, speed: float) -> int:
         """RK4 sub-steps of the model steps after the first at ``speed``."""
@@ -187,7 +192,7 @@ class MPCPolicy:
         for key, (plan_speed, nodes, _acts, _w, _lw, _lg) in self._plans.items():
             if plan_speed != speed:
                 continue
-            d = float(np.max(np.abs(nodes[1, :7] - node0[:7])))
+            d = float(np.max(np.abs(nodes[1, _MATCHED] - node0[_MATCHED])))
             if d < best_d:
                 best, best_d = key, d
         if best is None:
@@ -242,6 +247,11 @@ class MPCPolicy:
             self._plans.clear()
         actions = np.stack([self.act(o) for o in obs2]).astype(np.float32)
         return (actions[0] if single else actions), None
+
+    def reset_episodes(self) -> None:
+        """Forget every stored plan: the next observations start new episodes (the episode loop
+        calls this before a batch of episodes)."""
+        self._plans.clear()
 
     def reset_stats(self) -> None:
         self.solve_times.clear()
