@@ -1,6 +1,6 @@
 algo: ppo
-seed: 10
-n_timesteps: 200000
+seed: 34
+n_timesteps: 500000
 policy: MlpPolicy
 n_envs: 4
 normalize:
@@ -12,30 +12,34 @@ policy_kwargs:
   net_arch:
   - 64
   activation_fn: leaky_relu
-  log_std_init: -0.5350270962728308
+  log_std_init: -0.7754566945288892
   ortho_init: false
-learning_rate: lin_0.00141226
-gamma: 0.9791197782302697
-use_sde: false
-sde_sample_freq: 32
 residual: null
+randomize: false
+waves: null
 eval_freq: 50000
 n_eval_episodes: 10
 eval_seed: 10000
 save_freq: 200000
 device: cpu
 torch_threads: 1
+learning_rate: 0.000904139410358046
 n_steps: 128
 batch_size: 64
 n_epochs: 5
-gae_lambda: 0.9937952224041271
+gamma: 0.953551443392372
+gae_lambda: 0.9964299450553966
 clip_range: 0.4
 clip_range_vf: null
 normalize_advantage: true
-ent_coef: 8.106829953574963e-08
-vf_coef: 0.8178748714789772
-max_grad_norm: 2.0
+ent_coef: 1.520107108672086e-07
+vf_coef: 0.6810477868307132
+max_grad_norm: 1.0
+use_sde: false
+sde_sample_freq: 128
+rollout_buffer_kwargs: null
 target_kl: null
+stats_window_size: 100
 env:
   speed: 3.0
   actuators: both

@@ -1,17 +1,18 @@
 name: ppo_search_tuned
-source_run: runs/ppo_search_tuned_2e5
+source_run: /work/runs/ppo_search_tuned
 checkpoint: best
 algo: ppo
 actuators: both
 training_summary:
   sessions:
   - start_timesteps: 0
-    end_timesteps: 200192
-    wall_time_s: 219.41
-    steps_per_s: 912.4
+    end_timesteps: 500224
+    wall_time_s: 332.27
+    steps_per_s: 1505.5
+    status: finished
     interrupted: false
-  num_timesteps: 200192
-  wall_time_s: 219.41
-  best_mean_reward: -65.73489570000001
-  last_mean_reward: -74.6063881
+  num_timesteps: 500224
+  wall_time_s: 332.27
+  best_mean_reward: -14.1968779
+  last_mean_reward: -19.645801900000002
   finished: true
