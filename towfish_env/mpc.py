@@ -66,7 +66,9 @@ class MPCConfig:
     terminal_cost: bool = True
     hessian: str = "exact"
     """``"exact"`` or ``"gauss-newton"`` (see :mod:`towfish_env.transcription`)."""
-    tol: float = 1e-4
+    tol: float = 1e-5
+    """IPOPT tolerance: 1e-4 let the 8-step horizon at 0.5 m/s stop at poor plans (J/J* 1.11 on the −15° case;
+    1e-5: 1.008, 1e-6: the same for 1.5× the time)."""
     max_iter: int = 60
     max_cpu_time: float = 2.0
     """CPU seconds IPOPT may spend on one step; then the shifted plan (or the LQR) acts."""
