@@ -1,6 +1,6 @@
 algo: ppo
-seed: 6
-n_timesteps: 2000000
+seed: 1028
+n_timesteps: 500000
 policy: MlpPolicy
 n_envs: 4
 normalize:
@@ -12,31 +12,35 @@ policy_kwargs:
   net_arch:
   - 64
   - 64
-  activation_fn: tanh
-  log_std_init: -1.4208642993036742
+  activation_fn: elu
+  log_std_init: -1.1304407765039395
   ortho_init: false
-learning_rate: lin_0.000716022
-gamma: 0.9395558715833339
-use_sde: true
-sde_sample_freq: 4
 residual: null
+randomize: false
+waves: null
 eval_freq: 50000
 n_eval_episodes: 10
 eval_seed: 10000
 save_freq: 200000
 device: cpu
 torch_threads: 1
-n_steps: 2048
-batch_size: 256
+learning_rate: lin_0.000368896
+n_steps: 512
+batch_size: 32
 n_epochs: 10
-gae_lambda: 0.9210229674343655
+gamma: 0.9854089495466766
+gae_lambda: 0.9426329961876801
 clip_range: 0.2
 clip_range_vf: null
 normalize_advantage: true
-ent_coef: 0.007526734378895416
-vf_coef: 0.6989592796087438
-max_grad_norm: 0.5
+ent_coef: 0.012428591491330182
+vf_coef: 0.254696998959192
+max_grad_norm: 2.0
+use_sde: false
+sde_sample_freq: -1
+rollout_buffer_kwargs: null
 target_kl: null
+stats_window_size: 100
 env:
   speed: 0.5
   actuators: both

@@ -1,17 +1,18 @@
 name: ppo_sampling_tuned
-source_run: runs/ppo_sampling_tuned
+source_run: /work/runs/ppo_sampling_tuned
 checkpoint: best
 algo: ppo
 actuators: both
 training_summary:
   sessions:
   - start_timesteps: 0
-    end_timesteps: 2007040
-    wall_time_s: 2560.64
-    steps_per_s: 783.8
+    end_timesteps: 501760
+    wall_time_s: 349.81
+    steps_per_s: 1434.4
+    status: finished
     interrupted: false
-  num_timesteps: 2007040
-  wall_time_s: 2560.64
-  best_mean_reward: -18.6126003
-  last_mean_reward: -29.9525178
+  num_timesteps: 501760
+  wall_time_s: 349.81
+  best_mean_reward: -10.6664487
+  last_mean_reward: -11.2876181
   finished: true
