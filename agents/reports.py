@@ -55,10 +55,12 @@ def comparison_md(rows: list[dict]) -> str:
             f"| {r['J_lqr']:.2f} | {ratio} | {ci} | {100 * r['learned_better_frac']:.0f} % |"
         )
     text = "\n".join(lines) + "\n"
+    against_lqr = all(r["lqr"].startswith("lqr") for r in rows)
+    goal = " (the learned-vs-LQR goal: ≤ 1.0 at 0.5 m/s, ≤ 1.1 at 3 m/s)" if against_lqr else ""
     text += (
         "\nratio = mean J (policy) / mean J (reference) over the same seeds; 95 % CI from a paired BCa bootstrap "
-        "(4999 resamples). 'goal (pooled)' pools the default-limits impulse scenarios (the goal: ≤ 1.0 at "
-        "0.5 m/s, ≤ 1.1 at 3 m/s). 'policy better in': share of episodes where the policy's J is lower.\n"
+        f"(4999 resamples). 'goal (pooled)' pools the default-limits impulse scenarios{goal}. "
+        "'policy better in': share of episodes where the policy's J is lower.\n"
     )
     return text
 

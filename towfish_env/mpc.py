@@ -13,7 +13,8 @@ x̃ = obs[:7] (the observation *is* the nondimensional state the NLP uses), δS 
 
 Warm start: the previous plan shifted by one step. The policy is called per observation (the
 evaluation loop interleaves episodes), so it keeps a few plans and shifts the one whose
-predicted next node is nearest the observed state; a new episode (no plan near it) starts from
+predicted next node is nearest the observed state (within ``warm_match``, the pitch rate left
+out); a new episode (no plan near it, or after ``reset_episodes``) starts from
 the lowgain LQR simulated on the model. If IPOPT fails, the shifted plan's (else the LQR's)
 action is applied and counted in ``failures``.
 """
