@@ -32,6 +32,19 @@ BEST_AGENT = {3.0: "pretrained:ppo_residual_search", 0.5: "pretrained:ppo_residu
 """The best shipped agent per speed (suite_v1's goal ratios), drawn beside the optimum."""
 
 
+REALTIME_CPU_S = 0.08
+"""CPU cap per solve of the real-time variant: 80 % of the 0.1 s period (past it the shifted plan acts)."""
+
+
+def _variant(ep, speed: float, config: MPCConfig) -> dict:
+    mpc = MPCPolicy(config=config)
+    mpc.problem(speed)
+    j = optimum.rollout(ep, mpc).cost
+    cpu = np.asarray(mpc.solve_cpu)
+    ms = {"cpu_ms_median": 1e3 * float(np.median(cpu)), "cpu_ms_p99": 1e3 * float(np.percentile(cpu, 99))}
+    return {"horizon": config.horizon_at(mpc.params, speed), "j": j, "failures": mpc.failures, **ms}
+
+
 def run_speed(speed: float, steps: int, full_horizon: bool = False) -> dict:
     ep = optimum.Episode(
         speed=speed, env_kwargs=LIMITS, reset_options={"initial_pitch_deg": 15.0}, seed=24004, max_steps=steps
@@ -48,18 +61,16 @@ def run_speed(speed: float, steps: int, full_horizon: bool = False) -> dict:
         from towfish_agents.policy_specs import resolve_policy
 
         runs["agent"] = optimum.rollout(ep, resolve_policy(BEST_AGENT[speed]))
-    full = {}
-    if full_horizon:  # the same MPC without the sub-step budget: what the budget costs in J
-        config = MPCConfig(substep_budget=None)
-        wide = MPCPolicy(config=config)
-        wide.problem(speed)
-        j_full = optimum.rollout(ep, wide).cost
-        full = {"horizon": config.horizon, "j": j_full, "cpu_ms_median": 1e3 * float(np.median(wide.solve_cpu)),
-                "cpu_ms_p99": 1e3 * float(np.percentile(wide.solve_cpu, 99))}  # fmt: skip
+    variants = {}
+    if full_horizon:  # what the sub-step budget costs in J, and a solver capped to the period
+        variants["without the sub-step budget"] = _variant(ep, speed, MPCConfig(substep_budget=None))
+        variants[f"real-time cap {REALTIME_CPU_S * 1e3:.0f} ms CPU"] = _variant(
+            ep, speed, MPCConfig(max_cpu_time=REALTIME_CPU_S)
+        )
     wall, cpu = np.asarray(mpc.solve_times), np.asarray(mpc.solve_cpu)
     return {
         "mpc_horizon": mpc.config.horizon_at(mpc.params, speed),
-        "mpc_full_horizon": full,
+        "mpc_variants": variants,
         "speed": speed,
         "steps": steps,
         "j_star": res.j_star,
@@ -119,7 +130,9 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=200)
     parser.add_argument("--write", action="store_true", help="write benchmarks/results/mpc.* and the figure")
     parser.add_argument(
-        "--full-horizon", action="store_true", help="also run the MPC without its sub-step budget (15 steps)"
+        "--full-horizon",
+        action="store_true",
+        help="also run the MPC without its sub-step budget, and capped to 80 ms CPU per solve",
     )
     args = parser.parse_args()
     results = [run_speed(v, args.steps, args.full_horizon) for v in args.speeds]
@@ -146,11 +159,11 @@ def main() -> None:
             f"{r['mpc_failures']} |"
         )
     for r in results:
-        f = r["mpc_full_horizon"]
-        if f:
+        for name, f in r["mpc_variants"].items():
             lines.append(
-                f"\nWithout the sub-step budget at {r['speed']:g} m/s ({f['horizon']} steps): J MPC / J* "
-                f"{f['j'] / r['j_star']:.4f}, CPU median / p99 {f['cpu_ms_median']:.0f} / {f['cpu_ms_p99']:.0f} ms."
+                f"\n{r['speed']:g} m/s, {name} ({f['horizon']} steps): J MPC / J* {f['j'] / r['j_star']:.4f}, "
+                f"CPU median / p99 {f['cpu_ms_median']:.0f} / {f['cpu_ms_p99']:.0f} ms, solver failures "
+                f"{f['failures']}."
             )
     print("\n".join(lines))
     if args.write:
