@@ -1,0 +1,56 @@
+algo: ppo
+seed: 0
+n_timesteps: 300000
+policy: MlpPolicy
+n_envs: 4
+normalize:
+  norm_obs: true
+  norm_reward: true
+  clip_obs: 10.0
+  clip_reward: 10.0
+policy_kwargs:
+  net_arch:
+  - 64
+  activation_fn: leaky_relu
+  log_std_init: -0.7754566945288892
+  ortho_init: false
+residual: null
+randomize: false
+waves: 5
+eval_freq: 25000
+n_eval_episodes: 10
+eval_seed: 10000
+save_freq: 50000
+device: cpu
+torch_threads: 1
+learning_rate: 0.000904139410358046
+n_steps: 128
+batch_size: 64
+n_epochs: 5
+gamma: 0.953551443392372
+gae_lambda: 0.9964299450553966
+clip_range: 0.4
+clip_range_vf: null
+normalize_advantage: true
+ent_coef: 1.520107108672086e-07
+vf_coef: 0.6810477868307132
+max_grad_norm: 1.0
+use_sde: false
+sde_sample_freq: 128
+rollout_buffer_kwargs: null
+target_kl: null
+stats_window_size: 100
+env:
+  speed: 3.0
+  actuators: both
+  initial_pitch_deg: 5.0
+  fin_max_deg: 25.0
+  fin_rate_deg_s: 60.0
+  force_max: 200.0
+  kick_rate: 0.1
+  kick_std_deg_s: 10.0
+  fin_added_mass_factor: 1.0
+  tail_pitch_damping: true
+  kick_angular_impulse: true
+  cable_nose_aft: true
+  fin_rate_exact: true
