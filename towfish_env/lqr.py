@@ -75,11 +75,22 @@ __all__ = [
     "lqr_design",
     "lqr_gain",
     "nondimensional_model",
+    "observation_batch",
     "saturation_aware_weights",
     "scales_over_speeds",
     "solve_lqr",
     "van_loan",
 ]
+
+
+def observation_batch(observation: np.ndarray) -> tuple[np.ndarray, bool]:
+    """TowFish-v0 observations as a float (n, 9) batch, and whether a single (9,) one was given."""
+    obs = np.asarray(observation, dtype=float)
+    single = obs.ndim == 1
+    batch = obs.reshape(1, -1) if single else obs
+    if batch.ndim != 2 or batch.shape[1] != 9:
+        raise ValueError(f"observation must have shape (9,) or (n, 9) (TowFish-v0), got {obs.shape}")
+    return batch, single
 
 
 class LQRPolicy:
@@ -172,11 +183,7 @@ class LQRPolicy:
     ) -> tuple[np.ndarray, None]:
         """SB3-style: (action, None). ``state``/``episode_start``/``deterministic`` are accepted
         for signature compatibility; the LQR is stateless and deterministic."""
-        obs = np.asarray(observation, dtype=float)
-        single = obs.ndim == 1
-        obs2 = obs.reshape(1, -1) if single else obs
-        if obs2.ndim != 2 or obs2.shape[1] != 9:
-            raise ValueError(f"observation must have shape (9,) or (n, 9) (TowFish-v0), got {obs.shape}")
+        obs2, single = observation_batch(observation)
         u = self.physical_input(obs2)
         action = np.clip(u / self._action_scale, -1.0, 1.0).astype(np.float32)
         return (action[0] if single else action), None

@@ -29,7 +29,7 @@ import time
 import numpy as np
 
 from towfish_env import dynamics
-from towfish_env.lqr import ACTUATOR_INPUTS, LQRPolicy, lqr_design
+from towfish_env.lqr import ACTUATOR_INPUTS, LQRPolicy, lqr_design, observation_batch
 from towfish_env.parameters import PAPER_Q, PAPER_R, SPEED_HALF, SPEED_MID, SPEED_RANGE, ActuatorLimits, TowFishParams
 from towfish_env.transcription import N_NODE, ProblemSpec, Transcription
 
@@ -241,11 +241,7 @@ class MPCPolicy:
         deterministic: bool = True,
     ) -> tuple[np.ndarray, None]:
         """SB3-style: (action float32, None) for one observation (9,) or a batch (n, 9)."""
-        obs = np.asarray(observation, dtype=float)
-        single = obs.ndim == 1
-        obs2 = obs.reshape(1, -1) if single else obs
-        if obs2.ndim != 2 or obs2.shape[1] != 9:
-            raise ValueError(f"observation must have shape (9,) or (n, 9) (TowFish-v0), got {obs.shape}")
+        obs2, single = observation_batch(observation)
         if episode_start is not None and np.any(episode_start):
             self._plans.clear()
         actions = np.stack([self.act(o) for o in obs2]).astype(np.float32)
