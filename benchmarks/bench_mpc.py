@@ -36,13 +36,24 @@ REALTIME_CPU_S = 0.08
 """CPU cap per solve of the real-time variant: 80 % of the 0.1 s period (past it the shifted plan acts)."""
 
 
-def _variant(ep, speed: float, config: MPCConfig) -> dict:
+def _ms(seconds: list[float]) -> dict:
+    """Median and p99 in ms."""
+    x = 1e3 * np.asarray(seconds)
+    return {"median": float(np.median(x)), "p99": float(np.percentile(x, 99))}
+
+
+def _run_mpc(ep, speed: float, config: MPCConfig):
+    """The episode under an MPC of ``config``, its NLP built outside the timed steps."""
     mpc = MPCPolicy(config=config)
     mpc.problem(speed)
-    j = optimum.rollout(ep, mpc).cost
-    cpu = np.asarray(mpc.solve_cpu)
-    ms = {"cpu_ms_median": 1e3 * float(np.median(cpu)), "cpu_ms_p99": 1e3 * float(np.percentile(cpu, 99))}
-    return {"horizon": config.horizon_at(mpc.params, speed), "j": j, "failures": mpc.failures, **ms}
+    return mpc, optimum.rollout(ep, mpc)
+
+
+def _variant(ep, speed: float, config: MPCConfig) -> dict:
+    mpc, ro = _run_mpc(ep, speed, config)
+    cpu = _ms(mpc.solve_cpu)
+    return {"horizon": config.horizon_at(mpc.params, speed), "j": ro.cost, "failures": mpc.failures,
+            "cpu_ms_median": cpu["median"], "cpu_ms_p99": cpu["p99"]}  # fmt: skip
 
 
 def run_speed(speed: float, steps: int, full_horizon: bool = False) -> dict:
@@ -52,9 +63,8 @@ def run_speed(speed: float, steps: int, full_horizon: bool = False) -> dict:
     t0 = time.perf_counter()
     res = optimum.solve_episode(ep, warm=("lowgain",))
     t_opt = time.perf_counter() - t0
-    mpc = MPCPolicy(config=MPCConfig())
-    mpc.problem(speed)  # build outside the timed steps
-    runs = {"optimum": optimum.rollout(ep, actions=res.actions), "mpc": optimum.rollout(ep, mpc)}
+    mpc, mpc_run = _run_mpc(ep, speed, MPCConfig())
+    runs = {"optimum": optimum.rollout(ep, actions=res.actions), "mpc": mpc_run}
     for variant in ("lowgain", "clipped"):
         runs[f"lqr_{variant}"] = optimum.rollout(ep, LQRPolicy("both", variant))
     if speed in BEST_AGENT:
@@ -67,7 +77,6 @@ def run_speed(speed: float, steps: int, full_horizon: bool = False) -> dict:
         variants[f"real-time cap {REALTIME_CPU_S * 1e3:.0f} ms CPU"] = _variant(
             ep, speed, MPCConfig(max_cpu_time=REALTIME_CPU_S)
         )
-    wall, cpu = np.asarray(mpc.solve_times), np.asarray(mpc.solve_cpu)
     return {
         "mpc_horizon": mpc.config.horizon_at(mpc.params, speed),
         "mpc_variants": variants,
@@ -77,8 +86,8 @@ def run_speed(speed: float, steps: int, full_horizon: bool = False) -> dict:
         "j_relax": res.j_relax,
         "optimum_solve_s": round(t_opt, 1),
         "j": {k: ro.cost for k, ro in runs.items()},
-        "mpc_wall_ms": {"median": 1e3 * float(np.median(wall)), "p99": 1e3 * float(np.percentile(wall, 99))},
-        "mpc_cpu_ms": {"median": 1e3 * float(np.median(cpu)), "p99": 1e3 * float(np.percentile(cpu, 99))},
+        "mpc_wall_ms": _ms(mpc.solve_times),
+        "mpc_cpu_ms": _ms(mpc.solve_cpu),
         "mpc_iterations_median": float(np.median(mpc.iterations)),
         "mpc_failures": mpc.failures,
         "mpc_rail_hits": runs["mpc"].rail_hits,
