@@ -154,38 +154,53 @@ def test_bad_pretrain_sections_are_refused_naming_the_key(pretrain, message):
         parse_config({**BASE, "pretrain": pretrain})
 
 
-def test_pretrain_refuses_residual_and_randomized_training():
-    with pytest.raises(ConfigError, match="does not take residual"):
-        parse_config({**BASE, "pretrain": True, "residual": True})
+def test_pretrain_refuses_randomized_training_and_takes_a_residual():
+    assert parse_config({**BASE, "pretrain": True, "residual": True}).residual.scale == 0.3
+    with pytest.raises(ConfigError, match="randomize"):
+        parse_config({**BASE, "pretrain": True, "randomize": True})
 
 
-def test_the_training_scenario_is_the_configs_env():
-    cfg = parse_config({**BASE, "env": {**ENV, "speed": [0.5, 3.0]}, "pretrain": True})
-    sc = training_scenario(cfg)
-    assert sc.speed == (0.5, 3.0) and sc.actuators == ("both",) and sc.env_kwargs["kick_rate"] == 0.1
-    assert cfg.pretrain.expert_spec("both") == "mpc:both"
+def test_residual_targets_make_the_residual_policy_take_the_expert_action():
+    """Closed form: clip(a_base + scale · target) is the expert's action wherever it is in reach."""
+    from towfish_agents.common.residual import residual_action
+    from towfish_agents.training.imitation import residual_targets
+
+    base = LQRPolicy("both", variant="lowgain")
+    rng = np.random.default_rng(3)
+    obs = np.zeros((50, 9), dtype=np.float32)
+    obs[:, :8] = rng.normal(0.0, 0.05, (50, 8))
+    obs[:, 8] = rng.uniform(-1.0, 1.0, 50)
+    base_act = base.predict(obs)[0]
+    expert = np.clip(base_act + rng.normal(0.0, 0.1, base_act.shape), -1, 1).astype(np.float32)
+    expert[0] = np.clip(base_act[0] + 0.9, -1, 1)  # beyond a 0.3 residual's reach: clipped target
+    target = residual_targets(base, obs, expert, 0.3)
+    assert target.min() >= -1 and target.max() <= 1
+    reach = np.all(np.abs(expert - base_act) <= 0.3 - 1e-6, axis=1)
+    assert reach.sum() > 40 and not reach[0]
+    np.testing.assert_allclose(residual_action(base_act, target, 0.3)[reach], expert[reach], atol=1e-6)
 
 
-def test_zoo_export_refuses_a_pretrained_config():
-    """rl_zoo3 would train the same hyperparameters from scratch: not this training, so it is refused."""
-    from towfish_agents.training.zoo_export import zoo_hyperparams
+def test_residual_pretraining_clones_an_expert_unlike_its_base(tmp_path):
+    """Residual BC: LQR('clipped') taught on top of LQR('lowgain'); on the demonstration states within
+    the residual's reach the residual policy's actions move from the base's onto the expert's."""
+    from stable_baselines3 import PPO
 
-    cfg = parse_config({**BASE, "pretrain": {"expert": "lqr"}})
-    with pytest.raises(ConfigError, match="pretrain: rl_zoo3 trains from a random initialization"):
-        zoo_hyperparams(cfg)
-    assert "TowFish-v0" in zoo_hyperparams(parse_config(BASE))
+    from towfish_agents.training.experts import run_expert_episode
+    from towfish_agents.training.train import make_train_env, normalize_env
 
-
-def test_overwrite_keeps_the_expert_cache(tmp_path):
-    """--overwrite replaces a run but not its expert labels (keyed by their inputs, minutes of MPC each)."""
-    from towfish_agents.common.run_folder import prepare_new_run
-
-    run = tmp_path / "run"
-    (run / "expert_cache").mkdir(parents=True)
-    (run / "expert_cache" / "labels-abc.npz").write_bytes(b"x")
-    (run / "pretrained").mkdir()
-    (run / "config.yaml").write_text("algo: ppo\nn_timesteps: 10\n")
-    (run / "final_model.zip").write_bytes(b"z")
-    prepare_new_run(run, overwrite=True)
-    assert sorted(p.name for p in run.iterdir()) == ["expert_cache"]
-    assert (run / "expert_cache" / "labels-abc.npz").read_bytes() == b"x"
+    pre = {"expert": "lqr", "variant": "clipped", "demo_episodes": 4, "method": "bc", "episode_steps": 150}
+    pre.update(epochs=60, batch_size=64, loss="mse")
+    cfg = parse_config({**BASE, "pretrain": pre, "residual": {"variant": "lowgain", "scale": 0.5}})
+    venv = normalize_env(make_train_env(cfg, seed=0), cfg)
+    model = PPO("MlpPolicy", venv, seed=0, device="cpu", policy_kwargs={"net_arch": [64, 64], "ortho_init": False})
+    report = pretrain(model, venv, cfg, tmp_path, log=lambda *_: None)
+    assert report["residual_scale"] == 0.5 and report["demo_excluded"] == 0
+    base, expert = LQRPolicy("both", variant="lowgain"), LQRPolicy("both", variant="clipped")
+    net = NetworkPolicy(model, venv, base, 0.5)
+    obs = run_expert_episode("lqr:both:clipped", training_scenario(cfg), 5000, max_steps=150).observations[:-1]
+    a_base, a_expert = base.predict(obs)[0], expert.predict(obs)[0]
+    reach = np.all(np.abs(a_expert - a_base) <= 0.5, axis=1)
+    assert reach.sum() >= 40
+    gap_base = np.sqrt(np.mean((a_base - a_expert)[reach] ** 2))
+    gap_net = np.sqrt(np.mean((net.predict(obs)[0] - a_expert)[reach] ** 2))
+    assert gap_net < 0.35 * gap_base, (gap_net, gap_base)

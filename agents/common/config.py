@@ -271,9 +271,8 @@ class TrainConfig(_Strict):
     @model_validator(mode="after")
     def _pretrain_plain_env(self) -> TrainConfig:
         if self.pretrain is not None:
-            for key in ("residual", "waves"):
-                if getattr(self, key) is not None:
-                    raise ValueError(f"pretrain imitates the expert with the network alone; it does not take {key}")
+            if self.waves is not None:
+                raise ValueError("pretrain runs its expert on TowFish-v0; it does not take waves")
             if self.randomize is not False:
                 raise ValueError("pretrain runs its expert on TowFish-v0; it does not take randomize")
         return self

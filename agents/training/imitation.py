@@ -38,6 +38,7 @@ import numpy as np
 import yaml
 
 from towfish_agents.common.config import ConfigError, PretrainConfig, TrainConfig
+from towfish_agents.common.residual import base_controller, residual_action
 from towfish_agents.evaluation.scenarios import Scenario
 from towfish_agents.training.experts import ExpertEpisode, expert_episodes, expert_labels
 
@@ -64,16 +65,26 @@ def training_scenario(cfg: TrainConfig) -> Scenario:
 
 
 class NetworkPolicy:
-    """An SB3 model's policy on raw observations through its VecNormalize statistics (deterministic)."""
+    """An SB3 model's policy on raw observations through its VecNormalize statistics (deterministic);
+    with a ``base`` controller, the residual policy ``clip(a_base + scale · a_net, −1, 1)``."""
 
-    def __init__(self, model: Any, vec_normalize: Any | None) -> None:
-        self.model, self.vec_normalize = model, vec_normalize
+    def __init__(self, model: Any, vec_normalize: Any | None, base: Any | None = None, scale: float = 1.0) -> None:
+        self.model, self.vec_normalize, self.base, self.scale = model, vec_normalize, base, float(scale)
 
     def predict(self, obs: np.ndarray, state: Any = None, episode_start: Any = None, deterministic: bool = True):
-        x = np.asarray(obs, dtype=np.float32)
-        if self.vec_normalize is not None:
-            x = self.vec_normalize.normalize_obs(x)
-        return self.model.policy.predict(x, deterministic=True)
+        raw = np.asarray(obs, dtype=np.float32)
+        x = raw if self.vec_normalize is None else self.vec_normalize.normalize_obs(raw)
+        action, state = self.model.policy.predict(x, deterministic=True)
+        if self.base is None:
+            return action, state
+        return residual_action(self.base.predict(raw)[0], action, self.scale), state
+
+
+def residual_targets(base: Any, observations: np.ndarray, actions: np.ndarray, scale: float) -> np.ndarray:
+    """The network outputs that make the residual policy take the expert's ``actions``:
+    ``clip((a* − a_base(obs)) / scale, −1, 1)`` (clipped where the expert leaves the residual's reach)."""
+    base_actions = np.asarray(base.predict(np.asarray(observations, dtype=np.float32))[0], dtype=np.float64)
+    return np.clip((np.asarray(actions, dtype=np.float64) - base_actions) / scale, -1.0, 1.0).astype(np.float32)
 
 
 def run_network_episode(policy: NetworkPolicy, scenario: Scenario, seed: int, max_steps: int | None) -> ExpertEpisode:
@@ -208,7 +219,15 @@ def pretrain(model: Any, venv: Any, cfg: TrainConfig, run_dir: Path, log: Any = 
     if vec_normalize is not None:
         fit_obs_statistics(vec_normalize, np.concatenate([e.observations for e in demos]))
     norm = vec_normalize.normalize_obs if vec_normalize is not None else (lambda x: x)
-    history = fit_policy(model, norm(obs), act, loss, p.epochs, p.batch_size, p.learning_rate, cfg.seed)
+    base = None
+    if cfg.residual is not None:
+        base = base_controller(cfg.env_kwargs(), cfg.residual.controller, cfg.residual.variant)
+        report["residual_scale"] = float(cfg.residual.scale)
+
+    def targets(o: np.ndarray, a: np.ndarray) -> np.ndarray:
+        return a if base is None else residual_targets(base, o, a, float(cfg.residual.scale))
+
+    history = fit_policy(model, norm(obs), targets(obs, act), loss, p.epochs, p.batch_size, p.learning_rate, cfg.seed)
     report.update(
         demo_episodes=len(demos),
         demo_excluded=len(failed),
@@ -221,7 +240,7 @@ def pretrain(model: Any, venv: Any, cfg: TrainConfig, run_dir: Path, log: Any = 
 
     rounds = p.dagger_iterations if p.method == "dagger" else 0
     rng = np.random.default_rng(cfg.seed)
-    network = NetworkPolicy(model, vec_normalize)
+    network = NetworkPolicy(model, vec_normalize, base, 1.0 if base is None else float(cfg.residual.scale))
     next_seed = p.seed_start + p.demo_episodes
     for r in range(rounds):
         beta = p.beta * p.beta_decay**r
@@ -242,7 +261,9 @@ def pretrain(model: Any, venv: Any, cfg: TrainConfig, run_dir: Path, log: Any = 
                 new_act.append(e.actions)
         obs = np.concatenate([obs, *new_obs])
         act = np.concatenate([act, *new_act])
-        history = fit_policy(model, norm(obs), act, loss, p.epochs, p.batch_size, p.learning_rate, cfg.seed + r + 1)
+        history = fit_policy(
+            model, norm(obs), targets(obs, act), loss, p.epochs, p.batch_size, p.learning_rate, cfg.seed + r + 1
+        )
         row = {
             "round": r + 1,
             "beta": beta,
@@ -274,6 +295,7 @@ __all__ = [
     "fit_obs_statistics",
     "fit_policy",
     "pretrain",
+    "residual_targets",
     "run_network_episode",
     "training_scenario",
 ]
