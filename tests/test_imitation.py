@@ -145,6 +145,7 @@ def test_obs_statistics_keep_every_demonstration_state_inside_the_clip():
         ({"seed_start": 9990}, "must be <= 10000"),
         ({"beta": 1.5}, "pretrain.beta"),
         ({"workers": 0}, "pretrain.workers"),
+        ({"workers": 2, "scheduler": "tcp://127.0.0.1:8786"}, "exclusive"),
         ({"loss": "l1"}, "pretrain.loss"),
         ({"unknown": 1}, "pretrain.unknown"),
     ],

@@ -133,9 +133,22 @@ def cluster(tmp_path):
                 p.kill()
 
 
-def test_dask_cluster_equals_serial_and_survives_a_killed_worker(cluster, serial):
+def test_dask_cluster_equals_serial_and_survives_a_killed_worker(cluster, serial, tmp_path):
     addr, procs = cluster
     assert same(sweep.run_tasks(lqr_episode, TASKS, scheduler=addr), serial)
+    # the expert episodes of imitation learning and `towfish dataset` run on the same cluster
+    from towfish_agents.evaluation.scenarios import load_suite
+    from towfish_agents.training import experts
+
+    (sc,) = load_suite().scenarios(3.0, episodes=1, only=["kicks"])
+    jobs = [(sc, 11), (sc, 12)]
+    here = experts.expert_episodes("lqr:both", jobs, max_steps=30)
+    there = experts.expert_episodes("lqr:both", jobs, cache_dir=tmp_path, max_steps=30, scheduler=addr)
+    for a, b in zip(here, there, strict=True):
+        assert a.seed == b.seed and a.actions.shape == (30, 2)
+        np.testing.assert_array_equal(a.actions, b.actions)
+        np.testing.assert_array_equal(a.observations, b.observations)
+    assert len(list(tmp_path.glob("episode-*.npz"))) == 2
     seen = []
 
     def on_result(key, value):

@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from towfish_agents.evaluation.scenarios import DEFAULT_SUITE, EVAL_SEED_MIN, Scenario, load_suite
+from towfish_agents.evaluation.sweep import SweepError, check_workers
 from towfish_agents.training.experts import ExpertEpisode, check_expert, expert_actuators, expert_episodes
 
 NAMESPACE = "towfish"
@@ -135,6 +136,7 @@ def build(
     out: Path,
     workers: int = 1,
     cache_dir: Path | None = None,
+    scheduler: str | None = None,
 ) -> list[dict[str, Any]]:
     """Record and write every (speed, scenario) dataset; returns one report row per dataset."""
     check_expert(expert)
@@ -157,7 +159,7 @@ def build(
             raise ValueError(f"--out {out}: dataset {did} exists already; give another --out or remove it")
     out.mkdir(parents=True, exist_ok=True)
     jobs = [(sc, s) for sc in plan for s in sc.seeds]
-    results = expert_episodes(expert, jobs, workers=workers, cache_dir=cache_dir)
+    results = expert_episodes(expert, jobs, workers=workers, cache_dir=cache_dir, scheduler=scheduler)
     rows, k = [], 0
     for sc in plan:
         eps = results[k : k + len(sc.seeds)]
@@ -208,21 +210,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--episodes", type=int, default=10, help="episodes per (speed, scenario) (default 10)")
     parser.add_argument("--seed", type=int, default=0, help=f"first seed (default 0; all below {EVAL_SEED_MIN})")
     parser.add_argument("--workers", type=int, default=1, help="expert processes (default 1)")
+    parser.add_argument(
+        "--scheduler", metavar="ADDRESS", help="Dask scheduler (tcp://host:8786) whose workers run the expert"
+    )
     parser.add_argument("--cache", type=Path, help="folder of per-episode expert caches (default: <out>/.cache)")
     parser.add_argument("--out", type=Path, required=True, help="dataset root folder (MINARI_DATASETS_PATH)")
 
 
 def run(args: argparse.Namespace) -> int:
     try:
-        if args.workers < 1:
-            raise ValueError(f"--workers must be >= 1, got {args.workers}")
+        check_workers(args.workers, args.scheduler)
         if args.out.exists() and not args.out.is_dir():
             raise ValueError(f"--out {args.out} is a file, not a folder")
         cache = args.cache if args.cache is not None else args.out / ".cache"
         rows = build(
-            args.expert, args.suite, args.speed, args.scenario, args.episodes, args.seed, args.out, args.workers, cache
-        )
-    except (ValueError, TypeError, OSError) as exc:
+            args.expert, args.suite, args.speed, args.scenario, args.episodes, args.seed, args.out, args.workers, cache,
+            args.scheduler,
+        )  # fmt: skip
+    except (ValueError, TypeError, OSError, SweepError) as exc:
         print(f"towfish dataset: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
     except Exception as exc:  # minari refuses an existing dataset id with its own error type

@@ -223,6 +223,10 @@ class PretrainConfig(_Strict):
     )
     seed_start: Annotated[Count, Field(ge=0, lt=PRETRAIN_SEED_END)] = 5_000
     workers: Annotated[Count, Field(ge=1, le=64)] = 1
+    scheduler: str | None = Field(
+        default=None,
+        description="address of a Dask scheduler (tcp://host:8786) whose workers label; exclusive with workers > 1",
+    )
     cache_dir: str | None = Field(
         default=None, description="folder of the expert's cached labels; null = <run>/expert_cache"
     )
@@ -236,6 +240,8 @@ class PretrainConfig(_Strict):
     def _consistent(self) -> PretrainConfig:
         if self.variant is not None and self.expert != "lqr":
             raise ValueError(f"variant is an LQR setting; expert {self.expert!r} takes none")
+        if self.scheduler is not None and self.workers != 1:
+            raise ValueError(f"workers {self.workers} and scheduler are exclusive: the cluster's workers label")
         if self.method == "bc" and "dagger_iterations" in self.model_fields_set and self.dagger_iterations:
             raise ValueError("method 'bc' runs no DAgger rounds; drop dagger_iterations or use method 'dagger'")
         rounds = self.dagger_iterations if self.method == "dagger" else 0

@@ -17,7 +17,6 @@ flight.
 
 from __future__ import annotations
 
-import concurrent.futures
 import dataclasses
 import hashlib
 import io
@@ -258,12 +257,22 @@ def _labels_cached(
     return actions, failed
 
 
-def _pool(workers: int):
-    if workers <= 1:
-        return None
-    import multiprocessing
+def _episode_task(payload: tuple) -> ExpertEpisode:
+    return _episode_cached(*payload)
 
-    return concurrent.futures.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
+
+def _labels_task(payload: tuple) -> tuple[np.ndarray, np.ndarray]:
+    return _labels_cached(*payload)
+
+
+def _sweep(fn, payloads: list[tuple], workers: int, scheduler: str | None, what: str) -> list[Any]:
+    """``fn`` over ``payloads`` on the sweep engine (in order; one-line error naming the task)."""
+    from towfish_agents.evaluation.sweep import SweepError, run_tasks
+
+    try:
+        return run_tasks(fn, list(enumerate(payloads)), workers=workers, scheduler=scheduler)
+    except SweepError as exc:
+        raise SweepError(f"expert {what}: {exc}") from exc.__cause__
 
 
 def expert_episodes(
@@ -272,17 +281,16 @@ def expert_episodes(
     workers: int = 1,
     cache_dir: str | Path | None = None,
     max_steps: int | None = None,
+    scheduler: str | None = None,
 ) -> list[ExpertEpisode]:
     """The expert's episode for every (scenario, seed) of ``jobs``, in that order, on ``workers``
-    processes (1: in this one), each cached in ``cache_dir`` (None: no cache), cut at ``max_steps``."""
+    processes (1: in this one) or a Dask ``scheduler``'s workers
+    (:func:`towfish_agents.evaluation.sweep.run_tasks`), each cached in ``cache_dir`` (None: no
+    cache; with a scheduler the workers must see that folder), cut at ``max_steps``."""
     check_expert(spec)
     cache = None if cache_dir is None else str(cache_dir)
-    pool = _pool(workers)
-    if pool is None:
-        return [_episode_cached(spec, sc, seed, cache, max_steps) for sc, seed in jobs]
-    with pool:
-        futures = [pool.submit(_episode_cached, spec, sc, seed, cache, max_steps) for sc, seed in jobs]
-        return [f.result() for f in futures]
+    payloads = [(spec, sc, int(seed), cache, max_steps) for sc, seed in jobs]
+    return _sweep(_episode_task, payloads, workers, scheduler, "episodes")
 
 
 def expert_labels(
@@ -290,17 +298,14 @@ def expert_labels(
     batches: Sequence[tuple[Scenario, np.ndarray]],
     workers: int = 1,
     cache_dir: str | Path | None = None,
+    scheduler: str | None = None,
 ) -> list[tuple[np.ndarray, np.ndarray]]:
     """(actions, failed mask) of the expert on each (scenario, observations) batch (one visited
-    trajectory each), on ``workers`` processes, each batch cached in ``cache_dir``."""
+    trajectory each), on ``workers`` processes or a Dask ``scheduler``, each batch cached in ``cache_dir``."""
     check_expert(spec)
     cache = None if cache_dir is None else str(cache_dir)
-    pool = _pool(workers)
-    if pool is None:
-        return [_labels_cached(spec, sc, obs, cache) for sc, obs in batches]
-    with pool:
-        futures = [pool.submit(_labels_cached, spec, sc, obs, cache) for sc, obs in batches]
-        return [f.result() for f in futures]
+    payloads = [(spec, sc, np.asarray(obs, dtype=np.float32), cache) for sc, obs in batches]
+    return _sweep(_labels_task, payloads, workers, scheduler, "labels")
 
 
 __all__ = [

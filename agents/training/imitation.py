@@ -210,7 +210,7 @@ def pretrain(model: Any, venv: Any, cfg: TrainConfig, run_dir: Path, log: Any = 
     report: dict[str, Any] = {"expert": spec, "method": p.method, "loss": loss, "rounds": []}
 
     seeds = list(range(p.seed_start, p.seed_start + p.demo_episodes))
-    demos = expert_episodes(spec, [(scenario, s) for s in seeds], p.workers, cache, p.episode_steps)
+    demos = expert_episodes(spec, [(scenario, s) for s in seeds], p.workers, cache, p.episode_steps, p.scheduler)
     failed = [{"seed": e.seed, "error": e.error} for e in demos if e.error is not None]
     demos = [e for e in demos if e.error is None]
     if not demos:
@@ -248,13 +248,15 @@ def pretrain(model: Any, venv: Any, cfg: TrainConfig, run_dir: Path, log: Any = 
         next_seed += p.dagger_episodes
         by_expert = [s for s in seeds if rng.random() < beta]
         mine = [run_network_episode(network, scenario, s, p.episode_steps) for s in seeds if s not in by_expert]
-        labels = expert_labels(spec, [(scenario, e.observations[:-1]) for e in mine], p.workers, cache)
+        labels = expert_labels(spec, [(scenario, e.observations[:-1]) for e in mine], p.workers, cache, p.scheduler)
         new_obs, new_act, excluded = [], [], 0
         for e, (a, bad) in zip(mine, labels, strict=True):
             new_obs.append(e.observations[:-1][~bad])
             new_act.append(a[~bad])
             excluded += int(bad.sum())
-        expert_eps = expert_episodes(spec, [(scenario, s) for s in by_expert], p.workers, cache, p.episode_steps)
+        expert_eps = expert_episodes(
+            spec, [(scenario, s) for s in by_expert], p.workers, cache, p.episode_steps, p.scheduler
+        )
         for e in expert_eps:
             if e.error is None:
                 new_obs.append(e.observations[:-1])
