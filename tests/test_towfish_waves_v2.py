@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 import towfish_env  # noqa: F401  (registers the envs)
-from towfish_env.envs.towfish_waves_v2 import TowFishWavesV2Env, required_substeps
+from towfish_env.envs.towfish_waves_v2 import TowFishWavesV2Env, implicit_required_substeps, required_substeps
+from towfish_env.physics import dynamics
 from towfish_env.sea.tow import rig as R
 
 
@@ -44,8 +45,16 @@ def test_same_seed_same_trajectory_and_v1_still_registered() -> None:
 
 def test_substeps_below_the_stable_step_are_refused() -> None:
     need, _ = required_substeps(R.floated_rig(), 0.1, 3.0)
-    with pytest.raises(ValueError, match=r"n_substeps=.*needs n_substeps >= "):
+    with pytest.raises(ValueError, match=r"n_substeps=.*integrator='rk4'.*needs n_substeps >= "):
+        TowFishWavesV2Env(n_substeps=need - 1, integrator="rk4")
+    assert TowFishWavesV2Env(integrator="rk4").n_substeps == need
+    env = TowFishWavesV2Env()
+    need, _ = implicit_required_substeps(R.floated_rig(), env._cfg[: dynamics.N_PARAMS], 0.1)
+    assert env.n_substeps == max(need, 5) and need >= 2
+    with pytest.raises(ValueError, match=rf"n_substeps={need - 1} .*integrator='implicit'.*needs n_substeps >= {need}"):
         TowFishWavesV2Env(n_substeps=need - 1)
+    with pytest.raises(ValueError, match="integrator must be one of"):
+        TowFishWavesV2Env(integrator="euler")
     with pytest.raises(ValueError, match="rig="):
         TowFishWavesV2Env(rig="slack")
     with pytest.raises(TypeError, match="rig must be"):
@@ -81,3 +90,27 @@ def test_batched_env_reproduces_single_envs() -> None:
             obs, r, *_, info = env.step(actions[k, i])
             assert np.array_equal(obs, rec_v[k][0][i]) and r == rec_v[k][1][i]
             assert info["tension_N"] == rec_v[k][2][i] and info["depressor_z_m"] == rec_v[k][3][i]
+
+
+def _passive(speed: float, integrator: str, seconds: float = 80.0) -> np.ndarray:
+    env = TowFishWavesV2Env(sea_state=5, speed=speed, kick_rate=0.0, initial_pitch_deg=0.0, integrator=integrator)
+    env.reset(seed=0)
+    rec = []
+    for _ in range(round(seconds / env.dt)):
+        _, _, term, _, info = env.step(np.zeros(2))
+        assert not term
+        rec.append((info["tension_N"], info["theta_deg"], info["depth_m"], info["depressor_z_m"]))
+    return np.array(rec)[200:]  # after 20 s
+
+
+@pytest.mark.parametrize("speed", [0.5, 3.0])
+def test_implicit_chain_matches_the_explicit_rk4_reference(speed) -> None:
+    """The default integrator (5 sub-steps: fish by RK4, chain linearly implicit) against one explicit
+    RK4 over fish and chain at 50 sub-steps, same sea: tension mean and σ, fish pitch, depth and
+    depressor heave σ within 2 % (measured 0.0-0.4 % over 300 s, docs/waves.md), and the records
+    themselves close (the same trajectory, not only the same statistics)."""
+    a, b = _passive(speed, "implicit"), _passive(speed, "rk4")
+    assert a[:, 0].mean() == pytest.approx(b[:, 0].mean(), rel=0.02)
+    for col in range(4):
+        assert a[:, col].std() == pytest.approx(b[:, col].std(), rel=0.02), col
+        assert np.abs(a[:, col] - b[:, col]).max() <= 0.1 * np.ptp(b[:, col]), col

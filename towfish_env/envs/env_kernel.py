@@ -253,21 +253,36 @@ def _apply_action(work, e, actions, cfg, n_act, prev):
 
 
 @register_jitable
+def _begin_period(work, actions, cfg, stepping):
+    """The start of every compiled control period: (−1, or the first row whose action is not finite,
+    the rows' previous states, an observation's scratch). Nothing is changed."""
+    bad = _first_nonfinite_action(actions, stepping, int(cfg[K_NACT]))
+    return bad, np.empty((work.shape[0], dynamics.N_STATE + 1)), np.empty(N_OBS, dtype=np.float32)
+
+
+@register_jitable
+def _checked_kicks(work, actions, cfg, rngs, stepping):
+    """The batched steps' start: −1 after drawing the kicks of rows ``stepping`` from ``rngs[e]``, or
+    the first row whose action is not finite (then nothing was drawn)."""
+    bad = _first_nonfinite_action(actions, stepping, int(cfg[K_NACT]))
+    if bad < 0:
+        _draw_kicks(work, cfg, rngs, stepping, 0, work.shape[0], np.empty(16))
+    return bad
+
+
+@register_jitable
 def _advance(work, obs, actions, cfg, stepping):
     """One control period for the rows where ``stepping``; kicks must be in C_KICKS/C_JUMP.
 
     Returns −1, or the first row whose action is not finite (then nothing was changed).
     """
     n = work.shape[0]
-    n_act = int(cfg[K_NACT])
-    bad = _first_nonfinite_action(actions, stepping, n_act)
+    bad, prev, tmp = _begin_period(work, actions, cfg, stepping)
     if bad >= 0:
         return bad
-    prev = np.empty((n, dynamics.N_STATE + 1))
-    tmp = np.empty(N_OBS, dtype=np.float32)
     for e in range(n):
         if stepping[e]:
-            _apply_action(work, e, actions, cfg, n_act, prev)
+            _apply_action(work, e, actions, cfg, int(cfg[K_NACT]), prev)
     # The physics, called on each run of consecutive stepping rows.
     n_sub = int(cfg[K_NSUB])
     p = cfg[: dynamics.N_PARAMS]
@@ -477,10 +492,9 @@ def step_vector(work, obs, actions, cfg, rngs, stepping):
 
     Returns −1, or e if row e's action is not finite (then nothing was changed or drawn).
     """
-    bad = _first_nonfinite_action(actions, stepping, int(cfg[K_NACT]))
+    bad = _checked_kicks(work, actions, cfg, rngs, stepping)
     if bad >= 0:
         return bad
-    _draw_kicks(work, cfg, rngs, stepping, 0, work.shape[0], np.empty(16))
     return _advance(work, obs, actions, cfg, stepping)
 
 

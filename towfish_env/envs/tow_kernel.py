@@ -11,25 +11,17 @@ from numba import njit
 from numba.extending import register_jitable
 
 from towfish_env.envs.env_kernel import (
-    C_COST,
     C_DELTA,
     C_DELTA_CMD,
-    C_HIT,
-    C_NONFINITE,
     C_U_MBAR,
     C_VBAR,
-    K_DT,
     K_MASS,
     K_NACT,
-    K_NSUB,
-    K_Q,
-    K_R,
-    N_OBS,
     _apply_action,
-    _draw_kicks,
-    _finish_row,
-    _first_nonfinite_action,
+    _begin_period,
+    _checked_kicks,
 )
+from towfish_env.envs.waves_kernel import end_period, period_config
 from towfish_env.physics import dynamics
 from towfish_env.sea import cable
 from towfish_env.sea.tow import system
@@ -43,27 +35,20 @@ def tow_base(row):
 
 @register_jitable
 def _advance_tow(work, obs, actions, cfg, stepping, waves, base):
-    n = work.shape[0]
-    n_act = int(cfg[K_NACT])
-    bad = _first_nonfinite_action(actions, stepping, n_act)
+    bad, prev, tmp = _begin_period(work, actions, cfg, stepping)
     if bad >= 0:
         return bad
-    prev = np.empty((n, dynamics.N_STATE + 1))
-    tmp = np.empty(N_OBS, dtype=np.float32)
-    p = cfg[: dynamics.N_PARAMS]
-    q = cfg[K_Q : K_Q + dynamics.N_STATE]
-    r = cfg[K_R : K_R + dynamics.N_INPUT]
-    dt = cfg[K_DT]
-    n_sub = int(cfg[K_NSUB])
-    length = p[dynamics.P_L]
-    for e in range(n):
+    p, q, r, dt, n_sub, length = period_config(cfg)
+    for e in range(work.shape[0]):
         if not stepping[e]:
             continue
-        _apply_action(work, e, actions, cfg, n_act, prev)
+        _apply_action(work, e, actions, cfg, int(cfg[K_NACT]), prev)
         row = waves[e]
         tow = row[base:]
         xi_before = row[cable.W_XI]
-        saved = tow.copy()
+        nodes = tow[system.node_states(tow) :]
+        saved = nodes.copy()
+        top = tow[system.T_TOP]
         cable.advance_depressor(row, dt)  # the stern's motion (the row's amplitudes are the stern's)
         vbar = work[e, C_VBAR]
         force_scale = cfg[K_MASS] * vbar * vbar / length
@@ -71,16 +56,11 @@ def _advance_tow(work, obs, actions, cfg, stepping, waves, base):
             work[e, 0 : dynamics.N_STATE], row, tow, work[e, C_DELTA], work[e, C_DELTA_CMD], vbar, work[e, C_U_MBAR],
             p, dt, n_sub, force_scale, q, r,
         )  # fmt: skip
-        if not np.all(np.isfinite(tow)):
+        if not (np.all(np.isfinite(nodes)) and math.isfinite(tow[system.T_TOP])):
             work[e, 0] = math.nan  # a blown-up node: the fish's finiteness check restores the row
-        work[e, C_DELTA] = delta
-        work[e, C_COST] = cost
-        work[e, C_HIT] = hit
-        _finish_row(work, e, obs, prev, tmp, cfg)
-        if work[e, C_NONFINITE] != 0.0:  # the state was restored: so are ξ, the nodes and the tension
-            row[cable.W_XI] = xi_before
-            row[cable.W_TENSION] = 0.0
-            tow[:] = saved
+        if end_period(work, e, obs, prev, tmp, cfg, row, delta, cost, hit, xi_before):
+            nodes[:] = saved
+            tow[system.T_TOP] = top
     return -1
 
 
@@ -94,10 +74,9 @@ def step_tow_single(work, obs, action, cfg, waves, base):
 @njit(cache=True)
 def step_tow_vector(work, obs, actions, cfg, rngs, stepping, waves, base):
     """Draw the kicks of rows ``stepping`` from ``rngs[e]``, then one control period for them."""
-    bad = _first_nonfinite_action(actions, stepping, int(cfg[K_NACT]))
+    bad = _checked_kicks(work, actions, cfg, rngs, stepping)
     if bad >= 0:
         return bad
-    _draw_kicks(work, cfg, rngs, stepping, 0, work.shape[0], np.empty(16))
     return _advance_tow(work, obs, actions, cfg, stepping, waves, base)
 
 

@@ -2,7 +2,7 @@
 
 Ship's stern (seeded RAO-driven heave, as v1) → primary cable with drag → depressor (a body) →
 secondary cable with drag → fish's nose, all one lumped-mass chain (:mod:`towfish_env.sea.tow`) stepped
-in the same RK4 as the fish, coupled both ways. TowFishWaves-v1 is unchanged and superseded: its
+with the fish, coupled both ways (the chain linearly implicit, the fish by RK4, in each sub-step). TowFishWaves-v1 is unchanged and superseded: its
 depressor motion is prescribed from a straight drag-free primary cable and its secondary cable is a
 straight spring or an unconverged drag-loaded chain (docs/waves.md).
 """
@@ -14,16 +14,15 @@ from typing import Any
 
 import numpy as np
 from gymnasium import spaces
-from gymnasium.error import ResetNeeded
 
 from towfish_env.envs import env_kernel
 from towfish_env.envs import tow_kernel as step
-from towfish_env.envs.env_contract import info_from_row
-from towfish_env.envs.env_kernel import C_FBAR, C_JUMP, C_KICKS, C_NONFINITE, C_REWARD, C_TERMINATED, C_VBAR, N_OBS
+from towfish_env.envs.env_kernel import C_FBAR, C_VBAR, N_OBS
 from towfish_env.envs.towfish_v0 import RK4_STABLE_STEP
 from towfish_env.envs.towfish_v1 import TowFishV1Env
 from towfish_env.envs.towfish_waves_v1 import _UNSET, TENSION_OBS_BOUND, TowFishWavesEnv, _dataclass_arg, check_sea
 from towfish_env.envs.vector import TowFishVectorEnv
+from towfish_env.physics import dynamics
 from towfish_env.physics.parameters import Vessel, check_flag, check_range
 from towfish_env.sea import cable, waves
 from towfish_env.sea.tow import chain, system
@@ -34,6 +33,11 @@ MODEL_TOW = 3.0
 ORBITAL_MARGIN = 2.0
 """Relative water speed added to the top tow speed in the drag's stable-step bound (m/s): the stern's
 and the nodes' own wave-driven velocities (σ ≈ 1 m/s at the stern in sea state 6)."""
+INTEGRATORS = {"implicit": system.SCHEME_IMPLICIT, "rk4": system.SCHEME_RK4}
+"""The chain's integrators: ``"implicit"`` (default) the fish by RK4 and the chain linearly implicit in
+each sub-step; ``"rk4"`` everything in one explicit RK4 (the reference, 50 sub-steps for the default rig)."""
+IMPLICIT_SUBSTEPS = 5
+"""Default sub-steps per 0.1 s control period with ``integrator="implicit"``: TowFish-v0's."""
 WAVE_INFO_V2 = ("tension_N", "cable_slack", "depressor_x_m", "depressor_z_m", "along_track_m", "stern_tension_N")
 
 
@@ -41,6 +45,17 @@ def required_substeps(rig: TowRig, dt: float, speed_max: float) -> tuple[int, fl
     """Fewest RK4 sub-steps per control period for the rig's fastest rate, and that rate (1/s)."""
     seg, node, _ = chain.pack(rig)
     rate = system.fastest_rate(seg, node, speed_max + ORBITAL_MARGIN)
+    return math.ceil(dt * rate / RK4_STABLE_STEP), rate
+
+
+def implicit_required_substeps(rig: TowRig, p: np.ndarray, dt: float) -> tuple[int, float]:
+    """Fewest sub-steps per control period with ``integrator="implicit"`` and the rate (1/s) that sets
+    them: the chain is implicit, but the fish's RK4 feels the nose segment explicitly, its EA branch
+    (EA / l0) on the fish's inverse mass at the nose, 1 / min(m1, m3) + (l/2)² / J."""
+    seg, _, _ = chain.pack(rig)
+    k = seg[-1, chain.S_EA] / seg[-1, chain.S_L0]
+    inv_mass = 1.0 / min(p[dynamics.P_M1], p[dynamics.P_M3]) + (0.5 * p[dynamics.P_L]) ** 2 / p[dynamics.P_J]
+    rate = 2.0 * math.sqrt(k * inv_mass)
     return math.ceil(dt * rate / RK4_STABLE_STEP), rate
 
 
@@ -73,8 +88,13 @@ class TowFishWavesV2Env(TowFishWavesEnv):
     * ``rig``: a :class:`towfish_env.sea.tow.rig.TowRig`, a preset name (``"floated"``, default: a
       0.3 N/m tether with a 10 N float 15 m from the fish; ``"lazy"``, ``"neutral"``) or a dict of
       TowRig's fields.
-    * ``n_substeps``: RK4 sub-steps per control period; ``None`` (default) takes the fewest the
-      rig's stiffest segment and fastest drag allow (:func:`required_substeps`); fewer is refused.
+    * ``integrator``: ``"implicit"`` (default): per sub-step the fish by RK4, then the chain by a
+      linearly implicit Euler step (:func:`towfish_env.sea.tow.system.chain_implicit`), 5 sub-steps;
+      ``"rk4"``: fish and chain in one explicit RK4 (the reference; 50 sub-steps for the default rig).
+    * ``n_substeps``: sub-steps per control period; ``None`` (default): 5 for ``"implicit"`` (more if
+      the nose segment's stiffness on the fish needs it, :func:`implicit_required_substeps`), the
+      fewest the rig's stiffest segment and fastest drag allow for ``"rk4"``
+      (:func:`required_substeps`); fewer is refused.
 
     ## Version History
 
@@ -93,23 +113,31 @@ class TowFishWavesV2Env(TowFishWavesEnv):
         observe_tension: bool = False,
         wave_ramp_s: float = 10.0,
         n_substeps: int | None = None,
+        integrator: str = "implicit",
         **kwargs: Any,
     ) -> None:
         self.rig = rig_arg(rig)
+        if integrator not in INTEGRATORS:
+            raise ValueError(f"integrator must be one of {sorted(INTEGRATORS)}, got {integrator!r}")
+        self.integrator = integrator
         dt = kwargs.get("dt", 0.1)
         speed = kwargs.get("speed")
         top = 3.0 if speed is None else float(np.max(speed))
-        need, rate = required_substeps(self.rig, float(dt) if isinstance(dt, (int, float)) else 0.1, top)
-        if n_substeps is None:
-            n_substeps = max(need, 5)
-        elif isinstance(n_substeps, (int, np.integer)) and not isinstance(n_substeps, bool) and n_substeps < need:
-            raise ValueError(
-                f"n_substeps={n_substeps} is below the rig's stable step: its fastest rate {rate:.4g} 1/s "
-                f"(stiffest segment or fastest drag) needs n_substeps >= {need} at dt={dt:g}; use n_substeps=None, "
-                f"or fewer segments (primary.segments={self.rig.primary.segments}, "
-                f"secondary.segments={self.rig.secondary.segments})"
-            )
+        dt_s = float(dt) if isinstance(dt, (int, float)) else 0.1
+        given = n_substeps
+        if integrator == "rk4":
+            need, rate = required_substeps(self.rig, dt_s, top)
+            if n_substeps is None:
+                n_substeps = max(need, 5)
+            self._check_substeps(n_substeps, need, rate, "stiffest segment or fastest drag", dt)
+        elif n_substeps is None:
+            n_substeps = IMPLICIT_SUBSTEPS
         TowFishV1Env.__init__(self, render_mode=render_mode, n_substeps=n_substeps, **kwargs)
+        if integrator == "implicit":  # the fish's parameters are known now
+            need, rate = implicit_required_substeps(self.rig, self._cfg[: dynamics.N_PARAMS], dt_s)
+            if given is None and need > n_substeps:
+                TowFishV1Env.__init__(self, render_mode=render_mode, n_substeps=need, **kwargs)
+            self._check_substeps(self.n_substeps, need, rate, "the nose segment's EA branch on the fish", dt)
         self.sea = check_sea(sea_state, waves)
         self.cable = "tow"
         self.vessel = _dataclass_arg("vessel", Vessel, vessel)
@@ -126,6 +154,15 @@ class TowFishWavesV2Env(TowFishWavesEnv):
             self.observation_space = spaces.Box(low, high, dtype=np.float32)
             self._obs = np.zeros((1, N_OBS + 1), dtype=np.float32)
 
+    def _check_substeps(self, n_substeps: Any, need: int, rate: float, what: str, dt: Any) -> None:
+        if isinstance(n_substeps, (int, np.integer)) and not isinstance(n_substeps, bool) and n_substeps < need:
+            raise ValueError(
+                f"n_substeps={n_substeps} is below the rig's stable step for integrator={self.integrator!r}: its "
+                f"fastest rate {rate:.4g} 1/s ({what}) needs n_substeps >= {need} at dt={dt:g}; use "
+                f"n_substeps=None, or fewer segments (primary.segments={self.rig.primary.segments}, "
+                f"secondary.segments={self.rig.secondary.segments})"
+            )
+
     def _fill_row(self, row: np.ndarray, vbar: float, fbar: float) -> None:
         """Calm row: constants, the static tow block at (V̄, F̄) (cached per speed)."""
         row[:] = 0.0
@@ -136,7 +173,7 @@ class TowFishWavesV2Env(TowFishWavesEnv):
         block = self._trim_cache.get(key)
         if block is None:
             block = np.zeros(self._waves.shape[1] - self._base)
-            system.write_block(block, self._seg, self._node, self._dep)
+            system.write_block(block, self._seg, self._node, self._dep, INTEGRATORS[self.integrator])
             res = system.trim_block(block, self._cfg[: len(self._cfg)], vbar, fbar)
             if not res <= 1e-9:
                 raise ValueError(f"rig: no static towing shape at {vbar:g} m/s (fixed point residual {res:.3g})")
@@ -187,39 +224,13 @@ class TowFishWavesV2Env(TowFishWavesEnv):
             "stern_tension_N": float(tow[system.T_TOP]),
         }
 
-    def step(self, action: np.ndarray):
-        if self._needs_reset:
-            raise ResetNeeded("Cannot call TowFishWavesV2Env.step() before calling reset()")
-        a = action
-        if type(a) is not np.ndarray or a.dtype.char not in "fd":
-            a = self._as_action(action)
-        if a.shape != self._action_shape:
-            raise ValueError(
-                f"action must have shape {self.action_space.shape} for actuators={self.actuators!r}, "
-                f"got shape {np.shape(a)}: {action!r}"
-            )
-        row = self._work[0]
-        if self._kicks_on:
-            if not (math.isfinite(a[0]) and math.isfinite(a[-1])):
-                raise ValueError(f"action contains NaN or inf: {action!r}")
-            kicks = int(self._np_random.poisson(self._kick_lam))
-            row[C_KICKS] = kicks
-            if kicks:
-                jumps = self._np_random.normal(0.0, self.disturbances.kick_std_deg_s, size=kicks)
-                row[C_JUMP] = math.radians(float(jumps.sum()))
-        if a.dtype != np.float64:  # one compiled signature: the kernel's compile is long, its step ~2 ms anyway
-            a = a.astype(np.float64)
-        if step.step_tow_single(self._work, self._obs, a, self._cfg, self._waves, self._base) >= 0:
-            raise ValueError(f"action contains NaN or inf: {action!r}")
+    def _step_kernel(self, action: np.ndarray) -> int:
+        if action.dtype != np.float64:  # one compiled signature: the kernel's compile is long
+            action = action.astype(np.float64)
+        bad = step.step_tow_single(self._work, self._obs, action, self._cfg, self._waves, self._base)
         if self.observe_tension:
             self._obs[0, N_OBS] = self._tension_obs()
-        w = row.tolist()
-        info = info_from_row(w)
-        info.update(self._wave_info())
-        terminated = w[C_TERMINATED] != 0.0
-        if terminated:
-            info["failure"] = "non-finite state" if w[C_NONFINITE] else "left the safe envelope"
-        return self._obs[0].copy(), w[C_REWARD], terminated, False, info
+        return bad
 
 
 class TowFishWavesV2VectorEnv(TowFishVectorEnv):

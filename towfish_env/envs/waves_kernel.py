@@ -32,11 +32,10 @@ from towfish_env.envs.env_kernel import (
     K_NSUB,
     K_Q,
     K_R,
-    N_OBS,
     _apply_action,
-    _draw_kicks,
+    _begin_period,
+    _checked_kicks,
     _finish_row,
-    _first_nonfinite_action,
     _pairwise_sum,
 )
 from towfish_env.physics import dynamics
@@ -78,26 +77,41 @@ def _lumped_blown_up(w, row, b, p, vbar):
 
 
 @register_jitable
-def _advance_waves(work, obs, actions, cfg, stepping, waves, scratch):
-    """One control period for the rows where ``stepping``; −1, or the first row with a bad action."""
-    n = work.shape[0]
-    n_act = int(cfg[K_NACT])
-    bad = _first_nonfinite_action(actions, stepping, n_act)
-    if bad >= 0:
-        return bad
-    prev = np.empty((n, dynamics.N_STATE + 1))
-    tmp = np.empty(N_OBS, dtype=np.float32)
+def period_config(cfg):
+    """(p, q, r, dt, n_substeps, length) of the env config vector, the waves steps' constants."""
     # (numba caches dynamics.N_PARAMS as a constant keyed on this file: edit it when N_PARAMS changes)
     p = cfg[: dynamics.N_PARAMS]
-    q = cfg[K_Q : K_Q + dynamics.N_STATE]
-    r = cfg[K_R : K_R + dynamics.N_INPUT]
-    dt = cfg[K_DT]
-    n_sub = int(cfg[K_NSUB])
-    length = p[dynamics.P_L]
-    for e in range(n):
+    return (p, cfg[K_Q : K_Q + dynamics.N_STATE], cfg[K_R : K_R + dynamics.N_INPUT], cfg[K_DT], int(cfg[K_NSUB]),
+            p[dynamics.P_L])  # fmt: skip
+
+
+@register_jitable
+def end_period(work, e, obs, prev, tmp, cfg, row, delta, cost, hit, xi_before):
+    """Row ``e``'s fin angle, cost and stop flag written, then observed and checked; True where the
+    state was not finite and was restored (then so are ξ and the tension; the caller restores its
+    cable's nodes)."""
+    work[e, C_DELTA] = delta
+    work[e, C_COST] = cost
+    work[e, C_HIT] = hit
+    _finish_row(work, e, obs, prev, tmp, cfg)
+    if work[e, C_NONFINITE] == 0.0:
+        return False
+    row[cable.W_XI] = xi_before
+    row[cable.W_TENSION] = 0.0
+    return True
+
+
+@register_jitable
+def _advance_waves(work, obs, actions, cfg, stepping, waves, scratch):
+    """One control period for the rows where ``stepping``; −1, or the first row with a bad action."""
+    bad, prev, tmp = _begin_period(work, actions, cfg, stepping)
+    if bad >= 0:
+        return bad
+    p, q, r, dt, n_sub, length = period_config(cfg)
+    for e in range(work.shape[0]):
         if not stepping[e]:
             continue
-        _apply_action(work, e, actions, cfg, n_act, prev)
+        _apply_action(work, e, actions, cfg, int(cfg[K_NACT]), prev)
         row = waves[e]
         xi_before = row[cable.W_XI]
         cable.advance_depressor(row, dt)
@@ -120,13 +134,7 @@ def _advance_waves(work, obs, actions, cfg, stepping, waves, scratch):
                 work[e, 0 : dynamics.N_STATE], row, work[e, C_DELTA], cmd, vbar, force, p, dt, n_sub,
                 force_scale, q, r, scratch,
             )  # fmt: skip
-        work[e, C_DELTA] = delta
-        work[e, C_COST] = cost
-        work[e, C_HIT] = hit
-        _finish_row(work, e, obs, prev, tmp, cfg)
-        if work[e, C_NONFINITE] != 0.0:  # the state was restored: so are ξ, the nodes and the tension
-            row[cable.W_XI] = xi_before
-            row[cable.W_TENSION] = 0.0
+        if end_period(work, e, obs, prev, tmp, cfg, row, delta, cost, hit, xi_before):
             if nodes.shape[0] > 0:
                 row[lumped_cable.base_of(row) + lumped_cable.L_HEAD :] = nodes
     return -1
@@ -142,10 +150,9 @@ def step_waves_single(work, obs, action, cfg, waves, scratch):
 @njit(cache=True)
 def step_waves_vector(work, obs, actions, cfg, rngs, stepping, waves, scratch):
     """Draw the kicks of rows ``stepping`` from ``rngs[e]``, then one control period for them."""
-    bad = _first_nonfinite_action(actions, stepping, int(cfg[K_NACT]))
+    bad = _checked_kicks(work, actions, cfg, rngs, stepping)
     if bad >= 0:
         return bad
-    _draw_kicks(work, cfg, rngs, stepping, 0, work.shape[0], np.empty(16))
     return _advance_waves(work, obs, actions, cfg, stepping, waves, scratch)
 
 
