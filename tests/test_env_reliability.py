@@ -87,7 +87,7 @@ def test_blown_up_lumped_cable_in_the_vector_env_ends_only_its_row() -> None:
     assert ends > 0
 
 
-VECTOR_IDS = ["TowFish-v0", "TowFish-v1", "TowFishWaves-v1"]
+VECTOR_IDS = ["TowFish-v0", "TowFish-v1", "TowFishWaves-v1", "TowFishWaves-v2"]
 SHORT_FAIL = {"pitch_fail_deg": 5.0, "initial_pitch_deg": 4.0}  # episodes end at scattered steps
 
 
@@ -113,12 +113,14 @@ def test_refused_action_changes_no_state_before_the_autoreset(env_id: str) -> No
             bad = actions.copy()
             bad[0, 0] = np.nan
             states = vec.unwrapped._work.copy()
+            waves = getattr(vec.unwrapped, "_waves", np.zeros(0)).copy()  # the sea and the cable's nodes
             rng_states = [g.bit_generator.state for g in vec.unwrapped.np_randoms]
             with pytest.raises(ValueError, match=r"actions\[0\] contains NaN or inf"):
                 vec.step(bad)
             with pytest.raises(ValueError, match="NaN or inf"):
                 sync.step(bad)
             assert np.array_equal(vec.unwrapped._work, states)
+            assert np.array_equal(getattr(vec.unwrapped, "_waves", np.zeros(0)), waves)
             assert [g.bit_generator.state for g in vec.unwrapped.np_randoms] == rng_states
             refused += 1
     assert refused > 0
@@ -210,6 +212,7 @@ VECTOR_CASES = [
     ("TowFish-v1", {}),
     ("TowFishWaves-v1", {"sea_state": 5}),
     ("TowFishWaves-v1", {"cable": "lumped", "n_substeps": 20, "cable_segments": 4, "sea_state": 5}),
+    ("TowFishWaves-v2", {"sea_state": 5}),
 ]
 
 

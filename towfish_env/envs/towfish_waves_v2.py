@@ -2,9 +2,10 @@
 
 Ship's stern (seeded RAO-driven heave, as v1) → primary cable with drag → depressor (a body) →
 secondary cable with drag → fish's nose, all one lumped-mass chain (:mod:`towfish_env.sea.tow`) stepped
-with the fish, coupled both ways (the chain linearly implicit, the fish by RK4, in each sub-step). TowFishWaves-v1 is unchanged and superseded: its
-depressor motion is prescribed from a straight drag-free primary cable and its secondary cable is a
-straight spring or an unconverged drag-loaded chain (docs/waves.md).
+with the fish, coupled both ways (the chain linearly implicit, the fish by RK4, in each sub-step).
+TowFishWaves-v1 is unchanged and superseded: its depressor motion is prescribed from a straight
+drag-free primary cable and its secondary cable is a straight spring or an unconverged drag-loaded
+chain (docs/waves.md).
 """
 
 from __future__ import annotations

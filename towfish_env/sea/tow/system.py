@@ -92,6 +92,18 @@ def _gather(y, tow, n, a, row, dep, p, vbar, px, pz, vx, vz):
 
 
 @register_jitable
+def _fish_towed(y, fnx, fnz, vbar, delta, u, p, out):
+    """d/dt of the fish's seven states and ξ into out[0:8] under the nose force (fnx, fnz) (frame x, z)."""
+    theta = y[1]
+    ct = math.cos(theta)
+    st = math.sin(theta)
+    f1 = fnx * ct - fnz * st
+    f3 = fnx * st + fnz * ct
+    dynamics._rhs_towed(y, vbar, delta, u, p, out, True, f1, f3, -0.5 * p[dynamics.P_L] * f3)
+    out[7] = (vbar + y[3]) * ct + y[4] * st - vbar
+
+
+@register_jitable
 def rhs(y, tau, vbar, delta, u, p, row, tow, w, out):
     """d/dt of y = (7 fish states, ξ, free nodes' x, z, ẋ, ż) at ``tau`` s into the period.
 
@@ -113,13 +125,7 @@ def rhs(y, tau, vbar, delta, u, p, row, tow, w, out):
         out[s + 1] = vz[i]
         out[s + 2] = ax[i]
         out[s + 3] = az[i]
-    theta = y[1]
-    ct = math.cos(theta)
-    st = math.sin(theta)
-    f1 = fnx * ct - fnz * st
-    f3 = fnx * st + fnz * ct
-    dynamics._rhs_towed(y, vbar, delta, u, p, out, True, f1, f3, -0.5 * p[dynamics.P_L] * f3)
-    out[7] = (vbar + y[3]) * ct + y[4] * st - vbar
+    _fish_towed(y, fnx, fnz, vbar, delta, u, p, out)
     return math.sqrt(fnx * fnx + fnz * fnz), tens[n - 1], tens[0]
 
 
@@ -207,13 +213,7 @@ def _fish_rhs(y, tau, vbar, delta, u, p, seg, node, n, q, out):
     from q = (x, z, ẋ, ż) at the sub-step's start (``tau`` s after it)."""
     nx, nz, nvx, nvz = lumped_cable._nose(y, p, vbar)
     fnx, fnz, _ = _nose_load(seg, node, n, vbar, q[0] + tau * q[2], q[1] + tau * q[3], q[2], q[3], nx, nz, nvx, nvz)
-    theta = y[1]
-    ct = math.cos(theta)
-    st = math.sin(theta)
-    f1 = fnx * ct - fnz * st
-    f3 = fnx * st + fnz * ct
-    dynamics._rhs_towed(y, vbar, delta, u, p, out, True, f1, f3, -0.5 * p[dynamics.P_L] * f3)
-    out[7] = (vbar + y[3]) * ct + y[4] * st - vbar
+    _fish_towed(y, fnx, fnz, vbar, delta, u, p, out)
 
 
 @register_jitable(inline="always")
@@ -479,9 +479,13 @@ def period_tow(x, row, tow, delta0, delta_cmd, vbar, u, p, dt, n_substeps, force
     n, seg, node, a = _views(tow)
     m = 8 + 4 * (n - 1)
     y = np.empty(m)
-    w, k = work_arrays(n)
     implicit = tow[T_SCHEME] == SCHEME_IMPLICIT
-    wi = np.zeros((I_ROWS, n + 1)) if implicit else w
+    if implicit:  # every entry is written before it is read
+        w = np.empty((I_ROWS, n + 1))
+        k = np.empty((8, max(m, 8)))
+    else:
+        w, k = work_arrays(n)
+    wi = w
     _pack(x, row, tow, a, y)
     length = p[dynamics.P_L]
     h = dt / n_substeps
