@@ -90,7 +90,7 @@ class TowFishWavesV2Env(TowFishWavesEnv):
       0.3 N/m tether with a 10 N float 15 m from the fish; ``"lazy"``, ``"neutral"``) or a dict of
       TowRig's fields.
     * ``integrator``: ``"implicit"`` (default): per sub-step the fish by RK4, then the chain by a
-      linearly implicit Euler step (:func:`towfish_env.sea.tow.system.chain_implicit`), 5 sub-steps;
+      linearly implicit Euler step (:func:`towfish_env.sea.tow.implicit.chain_implicit`), 5 sub-steps;
       ``"rk4"``: fish and chain in one explicit RK4 (the reference; 50 sub-steps for the default rig).
     * ``n_substeps``: sub-steps per control period; ``None`` (default): 5 for ``"implicit"`` (more if
       the nose segment's stiffness on the fish needs it, :func:`implicit_required_substeps`), the
