@@ -20,8 +20,9 @@ from numba.extending import register_jitable
 
 from towfish_env.physics import dynamics
 from towfish_env.sea import cable, lumped_cable
-from towfish_env.sea.tow import chain
+from towfish_env.sea.tow import chain, implicit
 from towfish_env.sea.tow.chain import N_WIDTH, S_WIDTH
+from towfish_env.sea.tow.implicit import I_PX, I_PZ, I_ROWS, I_VX, I_VZ
 
 T_NSEG = 0  # segments S
 T_DEP = 1  # depressor node index
@@ -31,7 +32,13 @@ T_TOP = 4  # tension at the stern at the end of the period (N)
 T_DEPX = 5  # depressor's mean (static) position x, z (m)
 T_DEPZ = 6
 T_NOSE_T = 7  # nose segment's static tension (N)
-T_HEAD = 8
+T_SCHEME = 8  # SCHEME_RK4 or SCHEME_IMPLICIT
+T_HEAD = 9
+SCHEME_RK4 = 0.0
+"""The chain and the fish in one explicit RK4 (sub-steps bounded by the stiffest segment)."""
+SCHEME_IMPLICIT = 1.0
+"""The fish by RK4, the chain by :func:`towfish_env.sea.tow.implicit.chain_implicit`, in each sub-step
+(:func:`_split_step`)."""
 
 
 def block_width(n_seg: int) -> int:
@@ -50,12 +57,19 @@ def _views(tow):
     return n, seg, node, a
 
 
-def write_block(tow: np.ndarray, seg: np.ndarray, node: np.ndarray, dep: int) -> None:
+@register_jitable
+def node_states(tow):
+    """Index of x, z, ẋ, ż of the free nodes in a tow block (what a period changes, with T_TOP)."""
+    return _views(tow)[3]
+
+
+def write_block(tow: np.ndarray, seg: np.ndarray, node: np.ndarray, dep: int, scheme: float = SCHEME_RK4) -> None:
     """Header and tables of a tow block (node states left for :func:`reset_tow`)."""
     n = seg.shape[0]
     tow[:] = 0.0
     tow[T_NSEG] = n
     tow[T_DEP] = dep
+    tow[T_SCHEME] = scheme
     a = T_HEAD
     tow[a : a + n * S_WIDTH] = seg.ravel()
     a += n * S_WIDTH
@@ -80,6 +94,18 @@ def _gather(y, tow, n, a, row, dep, p, vbar, px, pz, vx, vz):
 
 
 @register_jitable
+def _fish_towed(y, fnx, fnz, vbar, delta, u, p, out):
+    """d/dt of the fish's seven states and ξ into out[0:8] under the nose force (fnx, fnz) (frame x, z)."""
+    theta = y[1]
+    ct = math.cos(theta)
+    st = math.sin(theta)
+    f1 = fnx * ct - fnz * st
+    f3 = fnx * st + fnz * ct
+    dynamics._rhs_towed(y, vbar, delta, u, p, out, True, f1, f3, -0.5 * p[dynamics.P_L] * f3)
+    out[7] = (vbar + y[3]) * ct + y[4] * st - vbar
+
+
+@register_jitable
 def rhs(y, tau, vbar, delta, u, p, row, tow, w, out):
     """d/dt of y = (7 fish states, ξ, free nodes' x, z, ẋ, ż) at ``tau`` s into the period.
 
@@ -101,13 +127,7 @@ def rhs(y, tau, vbar, delta, u, p, row, tow, w, out):
         out[s + 1] = vz[i]
         out[s + 2] = ax[i]
         out[s + 3] = az[i]
-    theta = y[1]
-    ct = math.cos(theta)
-    st = math.sin(theta)
-    f1 = fnx * ct - fnz * st
-    f3 = fnx * st + fnz * ct
-    dynamics._rhs_towed(y, vbar, delta, u, p, out, True, f1, f3, -0.5 * p[dynamics.P_L] * f3)
-    out[7] = (vbar + y[3]) * ct + y[4] * st - vbar
+    _fish_towed(y, fnx, fnz, vbar, delta, u, p, out)
     return math.sqrt(fnx * fnx + fnz * fnz), tens[n - 1], tens[0]
 
 
@@ -130,10 +150,81 @@ def _rk4(y, tau, h, vbar, d_a, d_m, d_b, u, p, row, tow, w, k):
 
 
 @register_jitable
+def _fish_rhs(y, tau, vbar, delta, u, p, seg, node, n, q, out):
+    """d/dt of the fish's seven states and ξ (into out[0:8]) with node S−1 moving at constant velocity
+    from q = (x, z, ẋ, ż) at the sub-step's start (``tau`` s after it)."""
+    nx, nz, nvx, nvz = lumped_cable._nose(y, p, vbar)
+    fnx, fnz, _ = implicit.nose_load(
+        seg, node, n, vbar, q[0] + tau * q[2], q[1] + tau * q[3], q[2], q[3], nx, nz, nvx, nvz
+    )
+    _fish_towed(y, fnx, fnz, vbar, delta, u, p, out)
+
+
+@register_jitable
+def _stern_state(row, tow, tau, out, o):
+    """The stern's x, z, ẋ, ż at ``tau`` s into the period into out[o : o + 4]."""
+    for a in range(2):
+        j = cable.W_POLY + 4 * a
+        c1 = row[j + 1]
+        c2 = row[j + 2]
+        c3 = row[j + 3]
+        out[o + a] = tow[T_SX + a] + row[j] + tau * (c1 + tau * (c2 + tau * c3))
+        out[o + 2 + a] = c1 + tau * (2.0 * c2 + 3.0 * tau * c3)
+
+
+@register_jitable
+def _split_step(y, tau, h, vbar, d_a, d_m, d_b, u, p, row, tow, n, seg, node, wi, k):
+    """One sub-step of the partitioned scheme: the fish (and ξ) by RK4 on the nose load with node S−1
+    moving at its start velocity, then the chain by :func:`towfish_env.sea.tow.implicit.chain_implicit`
+    between the stern's and the fish's nose's new states. k: RK4 stages, then q and the ends' states."""
+    k1, k2, k3, k4, yt, q, end1 = k[0], k[1], k[2], k[3], k[4], k[5], k[6]
+    _stern_state(row, tow, tau, end1, 0)
+    wi[I_PX, 0] = end1[0]
+    wi[I_PZ, 0] = end1[1]
+    wi[I_VX, 0] = end1[2]
+    wi[I_VZ, 0] = end1[3]
+    for i in range(1, n):
+        s = 8 + 4 * (i - 1)
+        wi[I_PX, i] = y[s]
+        wi[I_PZ, i] = y[s + 1]
+        wi[I_VX, i] = y[s + 2]
+        wi[I_VZ, i] = y[s + 3]
+    wi[I_PX, n], wi[I_PZ, n], wi[I_VX, n], wi[I_VZ, n] = lumped_cable._nose(y, p, vbar)
+    for c in range(4):
+        q[c] = wi[c, n - 1]
+    _fish_rhs(y, 0.0, vbar, d_a, u, p, seg, node, n, q, k1)
+    for i in range(8):
+        yt[i] = y[i] + 0.5 * h * k1[i]
+    _fish_rhs(yt, 0.5 * h, vbar, d_m, u, p, seg, node, n, q, k2)
+    for i in range(8):
+        yt[i] = y[i] + 0.5 * h * k2[i]
+    _fish_rhs(yt, 0.5 * h, vbar, d_m, u, p, seg, node, n, q, k3)
+    for i in range(8):
+        yt[i] = y[i] + h * k3[i]
+    _fish_rhs(yt, h, vbar, d_b, u, p, seg, node, n, q, k4)
+    for i in range(8):
+        y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    _stern_state(row, tow, tau + h, end1, 0)
+    end1[4], end1[5], end1[6], end1[7] = lumped_cable._nose(y, p, vbar)
+    implicit.chain_implicit(y, h, vbar, n, seg, node, end1, wi)
+
+
+@register_jitable
+def _readout(y, tau, vbar, p, row, tow, n, seg, node, out):
+    """(nose load |F|, last segment's tension, stern segment's tension) of state y at ``tau``."""
+    _stern_state(row, tow, tau, out, 0)
+    nx, nz, nvx, nvz = lumped_cable._nose(y, p, vbar)
+    s = 8 + 4 * (n - 2)
+    fx, fz, last = implicit.nose_load(seg, node, n, vbar, y[s], y[s + 1], y[s + 2], y[s + 3], nx, nz, nvx, nvz)
+    top = implicit.segment_state(seg, 0, out[0], out[1], out[2], out[3], y[8], y[9], y[10], y[11])[0]
+    return math.sqrt(fx * fx + fz * fz), last, top
+
+
+@register_jitable
 def work_arrays(n):
     """(work vectors of :func:`rhs`, RK4 stage vectors) for S = ``n`` segments."""
     m = 8 + 4 * (n - 1)
-    return np.zeros((12, n + 1)), np.zeros((5, m))
+    return np.zeros((12, n + 1)), np.zeros((8, max(m, 8)))
 
 
 @register_jitable
@@ -160,10 +251,16 @@ def period_tow(x, row, tow, delta0, delta_cmd, vbar, u, p, dt, n_substeps, force
     The fin and the cost as :func:`towfish_env.sea.lumped_cable.period_lumped`. Returns (fin angle,
     nondimensional cost, stop hit); writes the nose load, the stern tension and the slack flag
     (the nose segment slack at the period's end)."""
-    n, _seg, _node, a = _views(tow)
+    n, seg, node, a = _views(tow)
     m = 8 + 4 * (n - 1)
     y = np.empty(m)
-    w, k = work_arrays(n)
+    implicit = tow[T_SCHEME] == SCHEME_IMPLICIT
+    if implicit:  # every entry is written before it is read
+        w = np.empty((I_ROWS, n + 1))
+        k = np.empty((8, max(m, 8)))
+    else:
+        w, k = work_arrays(n)
+    wi = w
     _pack(x, row, tow, a, y)
     length = p[dynamics.P_L]
     h = dt / n_substeps
@@ -187,14 +284,20 @@ def period_tow(x, row, tow, delta0, delta_cmd, vbar, u, p, dt, n_substeps, force
                 delta = dynamics._fin_update(delta, delta_cmd, p, h)
                 d_a = delta
                 d_m = delta
-            _rk4(y, t, t_b - t, vbar, d_a, d_m, delta, u, p, row, tow, w, k)
+            if implicit:
+                _split_step(y, t, t_b - t, vbar, d_a, d_m, delta, u, p, row, tow, n, seg, node, wi, k)
+            else:
+                _rk4(y, t, t_b - t, vbar, d_a, d_m, delta, u, p, row, tow, w, k)
             if dynamics._apply_rail_stop(y, p):
                 hit = 1.0
             cost = dynamics._stage_cost(y, delta, u, vbar, length, force_scale, q_diag, r_diag)
             integral += 0.5 * (t_b - t) * (cost_prev + cost)
             cost_prev = cost
             t = t_b
-    load, last, top = rhs(y, dt, vbar, delta, u, p, row, tow, w, k[0])
+    if implicit:
+        load, last, top = _readout(y, dt, vbar, p, row, tow, n, seg, node, k[0])
+    else:
+        load, last, top = rhs(y, dt, vbar, delta, u, p, row, tow, w, k[0])
     _unpack(y, x, row, tow, a)
     row[cable.W_TENSION] = load
     row[cable.W_SLACK] = 1.0 if last <= 0.0 else 0.0
