@@ -39,6 +39,13 @@ def test_building_the_parser_imports_no_heavy_module():
         ["paper-figures", "--help"],
         ["zoo-config", "--help"],
         ["train", "x.yaml", "--n-timesteps", "1.5"],
+        ["evaluate", "--help"],
+        ["tune", "--help"],
+        ["optimum", "--help"],
+        ["dataset", "--help"],
+        ["evaluate", "--speed", "fast"],
+        ["optimum", "--actuators", "wings"],
+        ["dataset", "--episodes", "many"],
     ],
 )
 def test_help_and_argument_errors_import_no_heavy_module(argv):
@@ -48,6 +55,17 @@ def test_help_and_argument_errors_import_no_heavy_module(argv):
         "with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):\n"
         f"    try: main({argv!r})\n"
         "    except SystemExit: pass"
+    )
+    assert _imported_after(code) == []
+
+
+def test_every_command_module_describes_its_options_without_heavy_modules():
+    """Importing each subcommand's module and adding its options loads neither torch, SB3, Optuna, CasADi nor numba."""
+    code = (
+        "from towfish_agents.commands.cli import SUBCOMMANDS, build_parser, subcommand_parser\n"
+        "parser = build_parser()\n"
+        "for name in SUBCOMMANDS: subcommand_parser(parser, name)\n"
+        "assert all(m in sys.modules for m, _ in SUBCOMMANDS.values())"
     )
     assert _imported_after(code) == []
 
@@ -75,8 +93,7 @@ def test_every_command_still_has_its_options():
     from towfish_agents.commands.cli import SUBCOMMANDS, build_parser, subcommand_parser
 
     parser = build_parser()
-    for name in ("demo", "train", "animate", "paper-figures", "zoo-config"):
-        assert name in SUBCOMMANDS
+    for name in SUBCOMMANDS:
         options = {o for a in subcommand_parser(parser, name)._actions for o in a.option_strings}
         assert "--help" in options and len(options) > 1, name
 

@@ -28,12 +28,15 @@ import shlex
 import sys
 from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from towfish_agents.evaluation.scenarios import DEFAULT_SUITE, EVAL_SEED_MIN, Scenario, load_suite
+from towfish_agents.evaluation.names import DEFAULT_SUITE, EVAL_SEED_MIN
 from towfish_agents.training.experts import ExpertEpisode, check_expert, expert_actuators, expert_episodes
+
+if TYPE_CHECKING:
+    from towfish_agents.evaluation.scenarios import Scenario
 
 NAMESPACE = "towfish"
 REPORT = "dataset_report.md"
@@ -137,6 +140,8 @@ def build(
     cache_dir: Path | None = None,
 ) -> list[dict[str, Any]]:
     """Record and write every (speed, scenario) dataset; returns one report row per dataset."""
+    from towfish_agents.evaluation.scenarios import load_suite
+
     check_expert(expert)
     seeds = training_seeds(seed, episodes)
     the_suite = load_suite(suite)

@@ -33,70 +33,64 @@ import shlex
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
-from towfish_agents.common.trained import available_pretrained, pretrained_dir, ship_pretrained
-from towfish_agents.evaluation.metrics import (
-    METRICS,
-    SETTLING_BAND,
-    episode_metrics,
-    mean_ci,
-    paired_comparison,
-    ratio_of_means_ci,
-    settling_time,
-    summarize,
-)
-from towfish_agents.evaluation.reports import check_out, comparison_md, headline_md, speed_table_md, write_outputs
-from towfish_agents.evaluation.rollout import FLAG_KEYS, TRACE_KEYS, EpisodeBatch, run_episodes, run_scenario
-from towfish_agents.evaluation.runner import MANIFEST, STREAM_DIR, Evaluation, evaluate, read_episodes
-from towfish_agents.evaluation.scenarios import DEFAULT_SUITE, load_suite
-from towfish_agents.evaluation.specs import (
-    POLICY_FORMS,
-    Entry,
-    PassivePolicy,
-    Policy,
-    make_entry,
-    resolve_policy,
-    trained_speeds,
-)
-from towfish_agents.evaluation.sweep import SweepError
+from towfish_agents.evaluation.names import DEFAULT_SUITE, MANIFEST, STREAM_DIR
 
-__all__ = [
-    "FLAG_KEYS",
-    "METRICS",
-    "POLICY_FORMS",
-    "SETTLING_BAND",
-    "TRACE_KEYS",
-    "Entry",
-    "EpisodeBatch",
-    "Evaluation",
-    "PassivePolicy",
-    "Policy",
-    "add_arguments",
-    "available_pretrained",
-    "comparison_md",
-    "episode_metrics",
-    "evaluate",
-    "headline_md",
-    "main",
-    "make_entry",
-    "mean_ci",
-    "paired_comparison",
-    "pretrained_dir",
-    "ratio_of_means_ci",
-    "resolve_policy",
-    "run",
-    "run_episodes",
-    "run_scenario",
-    "settling_time",
-    "ship_pretrained",
-    "speed_table_md",
-    "summarize",
-    "trained_speeds",
-    "write_outputs",
-]
+# The re-exported names, imported on first use: `towfish evaluate --help` must not load the envs,
+# numba, SciPy or torch just to describe its options.
+_REEXPORTS = {
+    "towfish_agents.common.trained": ("available_pretrained", "pretrained_dir", "ship_pretrained"),
+    "towfish_agents.evaluation.metrics": (
+        "METRICS",
+        "SETTLING_BAND",
+        "episode_metrics",
+        "mean_ci",
+        "paired_comparison",
+        "ratio_of_means_ci",
+        "settling_time",
+        "summarize",
+    ),
+    "towfish_agents.evaluation.reports": (
+        "check_out",
+        "comparison_md",
+        "headline_md",
+        "speed_table_md",
+        "write_outputs",
+    ),
+    "towfish_agents.evaluation.rollout": ("FLAG_KEYS", "TRACE_KEYS", "EpisodeBatch", "run_episodes", "run_scenario"),
+    "towfish_agents.evaluation.runner": ("Evaluation", "evaluate", "read_episodes"),
+    "towfish_agents.evaluation.scenarios": ("load_suite",),
+    "towfish_agents.evaluation.specs": (
+        "POLICY_FORMS",
+        "Entry",
+        "PassivePolicy",
+        "Policy",
+        "make_entry",
+        "resolve_policy",
+        "trained_speeds",
+    ),
+    "towfish_agents.evaluation.sweep": ("SweepError",),
+}
+_HOME = {name: module for module, names in _REEXPORTS.items() for name in names}
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _HOME:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(_HOME[name]), name)
+    globals()[name] = value
+    return value
+
+
+__all__ = ["add_arguments", "main", "run", *sorted(_HOME)]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from towfish_agents.common.trained import available_pretrained
+
     parser.add_argument(
         "--policy",
         action="append",
@@ -166,6 +160,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from towfish_agents.evaluation.reports import check_out, comparison_md, speed_table_md, write_outputs
+    from towfish_agents.evaluation.runner import evaluate, read_episodes
+    from towfish_agents.evaluation.scenarios import load_suite
+    from towfish_agents.evaluation.sweep import SweepError
+
     try:
         suite = load_suite(args.suite)
         speeds = args.speed or list(suite.speeds)

@@ -24,13 +24,13 @@ import os
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from towfish_agents.evaluation.runner import config_digest, controller_config
-from towfish_agents.evaluation.scenarios import Scenario, Suite, load_suite
-from towfish_env.control import optimum
+if TYPE_CHECKING:  # imported where used: `towfish optimum --help` loads neither CasADi nor the envs
+    from towfish_agents.evaluation.scenarios import Scenario, Suite
+    from towfish_env.control import optimum
 
 DEFAULT_SUITE = "suite_v2_deterministic"
 DEFAULT_CACHE = Path("results/optimum_cache.json")
@@ -55,8 +55,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--warm",
         nargs="+",
-        default=list(optimum.WARM_VARIANTS),
-        help=f"LQR variants to start from: {optimum.WARM_VARIANTS}",
+        help="LQR variants to start from (default: all of towfish_env.control.optimum.WARM_VARIANTS)",
     )
     parser.add_argument(
         "--cache",
@@ -161,10 +160,15 @@ def _fail(msg: str) -> int:
 
 def _jobs(args: argparse.Namespace) -> tuple[Suite, list[tuple[Scenario, int]]]:
     """The suite and its (scenario, seed) episodes the arguments select; one-line errors for bad ones."""
+    from towfish_agents.evaluation.scenarios import load_suite
+    from towfish_env.control import optimum
+
     if args.episodes is not None and args.episodes < 1:
         raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
     if args.max_steps is not None and not 1 <= args.max_steps <= 600:
         raise ValueError(f"--max-steps must be in [1, 600] (the registration's episode), got {args.max_steps}")
+    if args.warm is None:
+        args.warm = list(optimum.WARM_VARIANTS)
     bad_warm = [w for w in args.warm if w not in optimum.WARM_VARIANTS]
     if bad_warm:
         raise ValueError(f"--warm {bad_warm}: LQR variants are {optimum.WARM_VARIANTS}")
@@ -250,6 +254,8 @@ class _Policies:
     def __call__(self, spec: str, sc: Scenario) -> tuple[Any, str]:
         pkey = (spec, sc.speed, repr(sc.limits), sc.env_id)
         if pkey not in self.built:
+            from towfish_agents.evaluation.runner import config_digest, controller_config
+
             policy = make_policy(spec, self.actuators, sc.limits, sc.params)
             self.built[pkey] = (policy, config_digest(controller_config(spec, policy, sc.speed)))
         return self.built[pkey]
@@ -267,6 +273,8 @@ def episode_work(
 ) -> tuple[dict[str, Any], str | None]:
     """One episode's J* solve (unless cached) and its ``--compare`` rollouts: (the cache entry, an
     infeasibility message or None). ``on_solved(entry)`` is called with the entry once J* is solved."""
+    from towfish_env.control import optimum
+
     entry = dict(entry)
     if recompute or "j_star" not in entry:
         try:
@@ -322,6 +330,7 @@ def _run_jobs(args, suite: Suite, jobs: list, specs: list[str], cache: dict[str,
     from tqdm import tqdm
 
     from towfish_agents.evaluation import sweep
+    from towfish_env.control import optimum
 
     done, errors, notes = {}, [], []
     tasks, job_of = [], {}

@@ -16,21 +16,10 @@ import numpy as np
 
 from towfish_agents.evaluation.controllers import is_reference, runs_as
 from towfish_agents.evaluation.metrics import episode_metrics, paired_comparison, summarize
+from towfish_agents.evaluation.names import MANIFEST, MANIFEST_TOOL, STREAM_DIR
 from towfish_agents.evaluation.rollout import EpisodeBatch, run_scenario
 from towfish_agents.evaluation.scenarios import DEFAULT_SUITE, Scenario, Suite, load_suite
 from towfish_agents.evaluation.specs import Entry, learned_limits_warning, make_entry, trained_speeds
-
-MANIFEST = "evaluate_manifest.json"
-"""File ``towfish evaluate`` writes into every results folder: what was run (command, suite), the
-settings and digest of every (speed, scenario) of ``episodes.csv`` and the configuration digest of
-each controller that ran there. It marks the folder as a results folder (``--out`` may overwrite it)
-and lets ``--reuse-episodes`` refuse episodes of other settings or another controller configuration."""
-MANIFEST_TOOL = "towfish evaluate"
-STREAM_DIR = "episodes_stream"
-"""Folder inside ``--out`` where each finished (speed, scenario, policy) is saved the moment it
-finishes (one JSON file each, written atomically): a rerun of an interrupted evaluation into the
-same ``--out`` takes them instead of running them again, if the scenario's settings, seeds and the
-controller's configuration (a learned policy's model file) are the same."""
 
 
 def _canonical(value: Any) -> Any:

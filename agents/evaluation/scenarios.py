@@ -22,13 +22,10 @@ import gymnasium as gym
 import towfish_env  # noqa: F401  (registers TowFish-v0)
 from towfish_agents.common.yaml_io import read_yaml
 from towfish_agents.evaluation.controllers import KINDS, runs_as
+from towfish_agents.evaluation.names import DEFAULT_SUITE, EVAL_SEED_MIN
 from towfish_env.envs.towfish_v0 import ACTUATOR_SETS
 from towfish_env.physics.parameters import BIAS_LIMITS, SPEED_RANGE, ActuatorLimits, Disturbances, TowFishParams
 
-DEFAULT_SUITE = "suite_v1"
-EVAL_SEED_MIN = 20_000
-"""Every evaluation seed is >= this; training (seed + rank) and model-selection (``eval_seed``,
-10_000 by default in ``towfish train``) seeds stay below it."""
 CONTROLLER_KINDS = tuple(dict.fromkeys(k.runs_as for k in KINDS.values()))
 """The controller classes a scenario's ``controllers`` may list (``lqr``: model-based, ``learned``);
 each registered kind runs as one of them (:data:`towfish_agents.evaluation.controllers.KINDS`)."""

@@ -25,11 +25,12 @@ import os
 import tempfile
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from towfish_agents.evaluation.scenarios import Scenario
+if TYPE_CHECKING:  # annotations only: `towfish dataset --help` loads no env
+    from towfish_agents.evaluation.scenarios import Scenario
 
 EXPERTS = ("lqr", "mpc")
 """Expert families: a spec is ``<family>[:<actuators>[:<variant>]]`` as in ``towfish evaluate --policy``."""

@@ -31,7 +31,8 @@ from typing import Any
 
 import yaml
 
-from towfish_agents.common.config import CONFIG_CLASSES, PROJECT_KEYS, PolicyKwargs, ResidualConfig
+from towfish_agents.common import config
+from towfish_agents.common.config import ALGOS, PROJECT_KEYS, PolicyKwargs, ResidualConfig
 
 __all__ = ["Param", "SearchSpace", "SearchSpaceError", "TuneError", "load_search_space"]
 
@@ -193,7 +194,7 @@ def apply_values(base: dict[str, Any], values: dict[str, Any]) -> dict[str, Any]
 
 # ---------------------------------------------------------------------------------------------
 def _allowed_keys(algo: str) -> list[str]:
-    cls = CONFIG_CLASSES[algo]
+    cls = config.CONFIG_CLASSES[algo]  # first use reads the SB3 signatures (imports torch)
     top = [k for k in cls.model_fields if k not in FIXED_KEYS and k not in ("policy_kwargs", "residual", "normalize")]
     nested = [f"policy_kwargs.{k}" for k in PolicyKwargs.model_fields]
     nested += [f"residual.{k}" for k in ResidualConfig.model_fields]
@@ -278,8 +279,8 @@ def parse_search_space(data: Any, source: str = "<search space>") -> SearchSpace
     if unknown:
         raise SearchSpaceError(f"{source}: unknown top-level key(s) {sorted(unknown)}; allowed: algo, params")
     algo = data.get("algo")
-    if algo not in CONFIG_CLASSES:
-        raise SearchSpaceError(f"{source}: algo: must be one of {sorted(CONFIG_CLASSES)}, got {algo!r}")
+    if algo not in ALGOS:
+        raise SearchSpaceError(f"{source}: algo: must be one of {sorted(ALGOS)}, got {algo!r}")
     params = data.get("params")
     if not isinstance(params, dict) or not params:
         raise SearchSpaceError(f"{source}: params: needs a non-empty mapping of config key -> distribution")
