@@ -421,17 +421,28 @@ def _fin_update(delta, delta_cmd, p, dt):
 @kernel_jit_inline
 def _rk4_substep_fin(x, vbar, fbar, delta_a, delta_m, delta_b, u_mbar, p, dt, k1, k2, k3, k4, xt):
     """RK4 sub-step with the applied fin angle a function of time: its values at the start,
-    middle and end of the sub-step (4th order when δ(t) is smooth inside it)."""
-    _rhs(x, vbar, fbar, delta_a, u_mbar, p, k1, True)
+    middle and end of the sub-step (4th order when δ(t) is smooth inside it).
+
+    The four stages are one loop around one call of the rhs: inlined, the rhs is the bulk of the
+    compiled code, and four call sites made numba type and LLVM optimize it four times over (minutes
+    of cold compile per kernel; docs/performance.md). Same arithmetic in the same order as the four
+    stages written out, so the same bits."""
     for i in range(N_STATE):
-        xt[i] = x[i] + 0.5 * dt * k1[i]
-    _rhs(xt, vbar, fbar, delta_m, u_mbar, p, k2, True)
-    for i in range(N_STATE):
-        xt[i] = x[i] + 0.5 * dt * k2[i]
-    _rhs(xt, vbar, fbar, delta_m, u_mbar, p, k3, True)
-    for i in range(N_STATE):
-        xt[i] = x[i] + dt * k3[i]
-    _rhs(xt, vbar, fbar, delta_b, u_mbar, p, k4, True)
+        xt[i] = x[i]
+    for stage in range(4):
+        if stage == 0:
+            k, delta = k1, delta_a
+        elif stage == 1:
+            k, delta = k2, delta_m
+        elif stage == 2:
+            k, delta = k3, delta_m
+        else:
+            k, delta = k4, delta_b
+        _rhs(xt, vbar, fbar, delta, u_mbar, p, k, True)
+        if stage < 3:
+            c = dt if stage == 2 else 0.5 * dt
+            for i in range(N_STATE):
+                xt[i] = x[i] + c * k[i]
     for i in range(N_STATE):
         x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
