@@ -4,7 +4,10 @@
 
 An empty ``NUMBA_CACHE_DIR`` makes the compile cold; ``--tree`` points at another copy of the package
 (e.g. one with ``kernel_jit_inline`` made a plain ``kernel_jit``) to compare the two in one session.
-Prints the compile time, steps/s at N = 256 (best of 5 x 200 calls) and the load average.
+Prints the compile time (wall and CPU: on a shared machine the CPU time is the cost), then the first
+step of a ``TowFish-v0`` env (the env kernel, which passes strided arrays to ``step_batch``), the
+number of ``step_batch`` specializations compiled, steps/s at N = 256 (best of 5 x 200 calls) and the
+load average.
 """
 
 from __future__ import annotations
@@ -43,9 +46,22 @@ def main(argv: list[str] | None = None) -> int:
         return time.perf_counter() - start
 
     print(f"tree {dynamics.__file__}; load average {os.getloadavg()[0]:.2f}")
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     run(1, 1)
-    print(f"first call (compile, or load from NUMBA_CACHE_DIR): {time.perf_counter() - start:.1f} s")
+    print(
+        f"first call (compile, or load from NUMBA_CACHE_DIR): {time.perf_counter() - start:.1f} s, "
+        f"{time.process_time() - cpu:.1f} s CPU"
+    )
+    import gymnasium as gym
+
+    import towfish_env  # noqa: F401  (registers TowFish-v0)
+
+    start, cpu = time.perf_counter(), time.process_time()
+    env = gym.make("TowFish-v0")
+    env.reset(seed=0)
+    env.step(env.action_space.sample())
+    print(f"then the first env step: {time.perf_counter() - start:.1f} s, {time.process_time() - cpu:.1f} s CPU")
+    print(f"step_batch specializations: {len(dynamics.step_batch.signatures)}")
     best = min(run(256, 200) for _ in range(5))
     print(f"N = 256: {256 * 200 / best:,.0f} steps/s; load average {os.getloadavg()[0]:.2f}")
     return 0

@@ -199,7 +199,7 @@ def control_period(
     if trace is not None:
         trace.append(([x[i] for i in range(dynamics.N_STATE)], delta))
     loop = _rebind(
-        dynamics.step_batch,
+        dynamics._step_batch_strided,
         _rk4_substep=_rk4_symbolic,
         _fin_update=fin_update_recorded,
         _apply_rail_stop=record_rail,

@@ -597,7 +597,23 @@ def step_batch(states, deltas, vbars, fbars, delta_cmds, u_mbars, p, mass, dt, n
     In place: ``states`` (N, 7), ``deltas`` (N,) applied fin angles. Writes the nondimensional
     cost of the period (trapezoidal rule on the sub-steps) into ``cost`` (N,) and 1.0 into
     ``hits`` (N,) where the moving mass touched a stop. ``u_mbars`` are applied forces (N).
+
+    The work is :func:`_step_batch_strided` on strided views of the arrays: the layout the env
+    kernels pass (columns of their work array), so contiguous arrays from Python (simulate, the
+    models, the benchmarks) reuse that one compilation of the inlined physics instead of
+    compiling it a second time for their layout; this wrapper is all that is compiled per layout.
     """
+    _step_batch_strided(
+        states[:, 0:N_STATE], deltas[::1], vbars[::1], fbars[::1], delta_cmds[::1], u_mbars[::1], p, float(mass),
+        float(dt), int(n_substeps), q_diag, r_diag, cost[::1], hits[::1],
+    )  # fmt: skip
+
+
+@njit(cache=True, error_model="numpy")
+def _step_batch_strided(
+    states, deltas, vbars, fbars, delta_cmds, u_mbars, p, mass, dt, n_substeps, q_diag, r_diag, cost, hits
+):
+    """:func:`step_batch`'s loop (strided arrays; the CasADi model re-evaluates it symbolically)."""
     n = states.shape[0]
     h = dt / n_substeps
     length = p[P_L]
