@@ -6,7 +6,7 @@ An empty ``NUMBA_CACHE_DIR`` makes the compile cold; ``--tree`` points at anothe
 (e.g. one with ``kernel_jit_inline`` made a plain ``kernel_jit``) to compare the two in one session.
 Prints the compile time (wall and CPU: on a shared machine the CPU time is the cost), then the first
 step of a ``TowFish-v0`` env (the env kernel, which passes strided arrays to ``step_batch``), the
-number of ``step_batch`` specializations compiled, steps/s at N = 256 (best of 5 x 200 calls) and the
+number of specializations of the physics compiled, steps/s at N = 256 (best of 5 x 200 calls) and the
 load average.
 """
 
@@ -61,7 +61,8 @@ def main(argv: list[str] | None = None) -> int:
     env.reset(seed=0)
     env.step(env.action_space.sample())
     print(f"then the first env step: {time.perf_counter() - start:.1f} s, {time.process_time() - cpu:.1f} s CPU")
-    print(f"step_batch specializations: {len(dynamics.step_batch.signatures)}")
+    inner = getattr(dynamics, "_step_batch_strided", dynamics.step_batch)  # the physics (older trees: step_batch)
+    print(f"physics specializations compiled: {len(inner.signatures)}")
     best = min(run(256, 200) for _ in range(5))
     print(f"N = 256: {256 * 200 / best:,.0f} steps/s; load average {os.getloadavg()[0]:.2f}")
     return 0

@@ -66,3 +66,43 @@ def test_control_period_driver_matches_a_hand_written_loop():
     assert delta == pytest.approx(d[2], abs=1e-15)
     assert cost == pytest.approx(integral * vbar / params.length, rel=1e-12)
     assert hit == 0.0 and slack is False
+
+
+def test_rk4_stages_share_one_inlined_rhs_call_site():
+    # Each call site of the inlined rhs is a full copy for numba to type and LLVM to optimize:
+    # four stages written out made the kernel's cold compile several times longer (docs/performance.md).
+    import inspect
+
+    source = inspect.getsource(dynamics._rk4_substep_fin)  # register_jitable keeps the Python function
+    assert source.count("_rhs(") == 1
+
+
+def test_contiguous_and_strided_arrays_share_one_compiled_physics():
+    # The env passes strided columns of its work array, Python callers contiguous arrays: both go through
+    # the one strided specialization of the physics, and give the same bits.
+    params = TowFishParams()
+    p = dynamics.pack_parameters(params, ActuatorLimits())
+    n = 3
+    start = np.random.default_rng(4).normal(0.0, 0.1, (n, dynamics.N_STATE))
+    work = np.zeros((n, 20))  # strided columns, as the env kernel's
+    work[:, : dynamics.N_STATE] = start
+    cols = {"delta": 7, "vbar": 8, "fbar": 9, "cmd": 10, "u": 11, "cost": 12, "hit": 13}
+    work[:, cols["vbar"]], work[:, cols["fbar"]] = 1.5, params.tow_force(1.5)
+    work[:, cols["cmd"]], work[:, cols["u"]] = 0.2, 30.0
+    c = {k: np.ascontiguousarray(work[:, i]) for k, i in cols.items()}
+    states = start.copy()
+    q, r = np.ones(dynamics.N_STATE), np.ones(dynamics.N_INPUT)
+    dynamics.step_batch(
+        states, c["delta"], c["vbar"], c["fbar"], c["cmd"], c["u"], p, params.mass, 0.1, 5, q, r, c["cost"], c["hit"]
+    )
+    compiled = set(dynamics._step_batch_strided.signatures)
+    w = {k: work[:, i] for k, i in cols.items()}
+    dynamics.step_batch(
+        work[:, : dynamics.N_STATE], w["delta"], w["vbar"], w["fbar"], w["cmd"], w["u"], p, params.mass, 0.1, 5, q, r,
+        w["cost"], w["hit"],
+    )  # fmt: skip
+    assert set(dynamics._step_batch_strided.signatures) == compiled
+    assert all(sig[0].layout == "A" for sig in compiled)
+    np.testing.assert_array_equal(work[:, : dynamics.N_STATE], states)
+    np.testing.assert_array_equal(work[:, cols["cost"]], c["cost"])
+    np.testing.assert_array_equal(work[:, cols["delta"]], c["delta"])
