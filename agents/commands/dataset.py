@@ -32,7 +32,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from towfish_agents.evaluation.names import DEFAULT_SUITE, EVAL_SEED_MIN
+from towfish_agents.common.evaluation_names import DEFAULT_SUITE, EVAL_SEED_MIN
 from towfish_agents.training.experts import ExpertEpisode, check_expert, expert_actuators, expert_episodes
 
 if TYPE_CHECKING:

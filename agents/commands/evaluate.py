@@ -35,7 +35,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from towfish_agents.evaluation.names import DEFAULT_SUITE, MANIFEST, STREAM_DIR
+from towfish_agents.common.evaluation_names import DEFAULT_SUITE, MANIFEST, STREAM_DIR
 
 # The re-exported names, imported on first use: `towfish evaluate --help` must not load the envs,
 # numba, SciPy or torch just to describe its options.

@@ -14,9 +14,9 @@ from typing import Any
 
 import numpy as np
 
+from towfish_agents.common.evaluation_names import MANIFEST, MANIFEST_TOOL, STREAM_DIR
 from towfish_agents.evaluation.controllers import is_reference, runs_as
 from towfish_agents.evaluation.metrics import episode_metrics, paired_comparison, summarize
-from towfish_agents.evaluation.names import MANIFEST, MANIFEST_TOOL, STREAM_DIR
 from towfish_agents.evaluation.rollout import EpisodeBatch, run_scenario
 from towfish_agents.evaluation.scenarios import DEFAULT_SUITE, Scenario, Suite, load_suite
 from towfish_agents.evaluation.specs import Entry, learned_limits_warning, make_entry, trained_speeds

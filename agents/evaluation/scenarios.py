@@ -20,9 +20,9 @@ from typing import Any
 import gymnasium as gym
 
 import towfish_env  # noqa: F401  (registers TowFish-v0)
+from towfish_agents.common.evaluation_names import DEFAULT_SUITE, EVAL_SEED_MIN
 from towfish_agents.common.yaml_io import read_yaml
 from towfish_agents.evaluation.controllers import KINDS, runs_as
-from towfish_agents.evaluation.names import DEFAULT_SUITE, EVAL_SEED_MIN
 from towfish_env.envs.towfish_v0 import ACTUATOR_SETS
 from towfish_env.physics.parameters import BIAS_LIMITS, SPEED_RANGE, ActuatorLimits, Disturbances, TowFishParams
 

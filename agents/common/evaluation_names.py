@@ -1,7 +1,7 @@
 """Names the evaluation commands share (suite, seeds, files of a results folder), importing nothing.
 
-Their ``--help`` texts and defaults read these, so ``towfish evaluate --help`` (and ``optimum``, ``dataset``)
-answers without loading the envs, numba or SciPy; :mod:`~towfish_agents.evaluation.scenarios` and
+Their ``--help`` texts and defaults read these, so ``towfish evaluate --help`` and ``towfish dataset --help``
+answer without loading the envs, numba or SciPy; :mod:`~towfish_agents.evaluation.scenarios` and
 :mod:`~towfish_agents.evaluation.runner` re-export them.
 """
 
