@@ -421,17 +421,28 @@ def _fin_update(delta, delta_cmd, p, dt):
 @kernel_jit_inline
 def _rk4_substep_fin(x, vbar, fbar, delta_a, delta_m, delta_b, u_mbar, p, dt, k1, k2, k3, k4, xt):
     """RK4 sub-step with the applied fin angle a function of time: its values at the start,
-    middle and end of the sub-step (4th order when δ(t) is smooth inside it)."""
-    _rhs(x, vbar, fbar, delta_a, u_mbar, p, k1, True)
+    middle and end of the sub-step (4th order when δ(t) is smooth inside it).
+
+    The four stages are one loop around one call of the rhs: inlined, the rhs is the bulk of the
+    compiled code, and four call sites made numba type and LLVM optimize it four times over (minutes
+    of cold compile per kernel; docs/performance.md). Same arithmetic in the same order as the four
+    stages written out, so the same bits."""
     for i in range(N_STATE):
-        xt[i] = x[i] + 0.5 * dt * k1[i]
-    _rhs(xt, vbar, fbar, delta_m, u_mbar, p, k2, True)
-    for i in range(N_STATE):
-        xt[i] = x[i] + 0.5 * dt * k2[i]
-    _rhs(xt, vbar, fbar, delta_m, u_mbar, p, k3, True)
-    for i in range(N_STATE):
-        xt[i] = x[i] + dt * k3[i]
-    _rhs(xt, vbar, fbar, delta_b, u_mbar, p, k4, True)
+        xt[i] = x[i]
+    for stage in range(4):
+        if stage == 0:
+            k, delta = k1, delta_a
+        elif stage == 1:
+            k, delta = k2, delta_m
+        elif stage == 2:
+            k, delta = k3, delta_m
+        else:
+            k, delta = k4, delta_b
+        _rhs(xt, vbar, fbar, delta, u_mbar, p, k, True)
+        if stage < 3:
+            c = dt if stage == 2 else 0.5 * dt
+            for i in range(N_STATE):
+                xt[i] = x[i] + c * k[i]
     for i in range(N_STATE):
         x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
@@ -586,7 +597,23 @@ def step_batch(states, deltas, vbars, fbars, delta_cmds, u_mbars, p, mass, dt, n
     In place: ``states`` (N, 7), ``deltas`` (N,) applied fin angles. Writes the nondimensional
     cost of the period (trapezoidal rule on the sub-steps) into ``cost`` (N,) and 1.0 into
     ``hits`` (N,) where the moving mass touched a stop. ``u_mbars`` are applied forces (N).
+
+    The work is :func:`_step_batch_strided` on strided views of the arrays: the layout the env
+    kernels pass (columns of their work array), so contiguous arrays from Python (simulate, the
+    models, the benchmarks) reuse that one compilation of the inlined physics instead of
+    compiling it a second time for their layout; this wrapper is all that is compiled per layout.
     """
+    _step_batch_strided(
+        states[:, 0:N_STATE], deltas[::1], vbars[::1], fbars[::1], delta_cmds[::1], u_mbars[::1], p, float(mass),
+        float(dt), int(n_substeps), q_diag, r_diag, cost[::1], hits[::1],
+    )  # fmt: skip
+
+
+@njit(cache=True, error_model="numpy")
+def _step_batch_strided(
+    states, deltas, vbars, fbars, delta_cmds, u_mbars, p, mass, dt, n_substeps, q_diag, r_diag, cost, hits
+):
+    """:func:`step_batch`'s loop (strided arrays; the CasADi model re-evaluates it symbolically)."""
     n = states.shape[0]
     h = dt / n_substeps
     length = p[P_L]
