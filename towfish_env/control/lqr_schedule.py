@@ -137,8 +137,20 @@ class GainSchedule:
         return self._interp(np.clip(v, lo, hi))
 
     def __call__(self, speed: float | np.ndarray) -> np.ndarray:
-        """Physical K at ``speed`` (scalar → (n_act, 7); array (n,) → (n, n_act, 7)), u = −K x."""
+        """Physical K at ``speed`` (scalar → (n_act, 7); array (n,) → (n, n_act, 7)), u = −K x.
+
+        The last call's speeds and gains are kept: an episode at a fixed speed (every step asks
+        for the same speeds) gets a copy of them instead of a new interpolation, same bits."""
         v = np.asarray(speed, dtype=float)
+        key = (v.shape, v.tobytes())
+        memo = getattr(self, "_memo", None)
+        if memo is not None and memo[0] == key:
+            return memo[1].copy()
+        gains = self._gains(v)
+        self._memo = (key, gains.copy())
+        return gains
+
+    def _gains(self, v: np.ndarray) -> np.ndarray:
         tx, tu = self.model.scales_over_speeds(self.params, v)
         tv = tu[..., list(self.cols)]
         if self.fin_state:  # z = [x, δS], first input the fin rate (see lqr_design)

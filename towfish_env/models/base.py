@@ -161,12 +161,21 @@ class Model(abc.ABC):
         raise NotImplementedError(f"the {self.name} model has no symbolic (CasADi) form")
 
     def scales_over_speeds(self, params: Any, speed: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """T_x and T_u over an array of speeds: (..., n_state), (..., n_input) (one call per distinct speed)."""
+        """T_x and T_u over an array of speeds: (..., n_state), (..., n_input) (one call per distinct speed).
+
+        The last call's answer is kept (copies are returned): a controller at a fixed speed asks for
+        the same speeds every step."""
         v = np.asarray(speed, dtype=float)
+        key = (v.shape, v.tobytes())
+        memo = self.__dict__.get("_scales_memo")
+        if memo is not None and memo[0] is params and memo[1] == key:
+            return memo[2].copy(), memo[3].copy()
         distinct, where = np.unique(v, return_inverse=True)
         tx = np.stack([self.state_scale(params, s) for s in distinct])[where.reshape(-1)]
         tu = np.stack([self.input_scale(params, s) for s in distinct])[where.reshape(-1)]
-        return tx.reshape(*v.shape, self.n_state), tu.reshape(*v.shape, self.n_input)
+        tx, tu = tx.reshape(*v.shape, self.n_state), tu.reshape(*v.shape, self.n_input)
+        self.__dict__["_scales_memo"] = (params, key, tx.copy(), tu.copy())
+        return tx, tu
 
     def nondimensional_linearization(self, params: Any, speed: float) -> tuple[np.ndarray, np.ndarray]:
         """Ã, B̃ of dx̃/dt̃ = Ã x̃ + B̃ ũ at trim."""
