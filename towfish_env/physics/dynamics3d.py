@@ -1,0 +1,517 @@
+r"""6-DOF tow-fish dynamics: the longitudinal fish of TowFish-v1 with a rudder and a moving mass on two rails.
+
+Frames and states
+    Body frame at the centre of buoyancy (CB): 1 forward along the axis, 2 starboard, 3 down (Fossen's
+    convention). Earth frame: x along the tow, y starboard, z down. Euler angles (φ, θ, ψ) zyx. State::
+
+        x = [b3, θ, q, u − V̄, w, r_x, ṙ_x  |  y, φ, ψ, v, p, r, r_y, ṙ_y]
+              (longitudinal, TowFish-v1's order) (lateral-directional)
+
+    b3 depth (m, + down), y lateral offset of the CB from the depressor's track (m, + starboard),
+    (u, v, w) and (p, q, r) body velocities relative to the water (m/s, rad/s), (r_x, r_y) the moving mass's
+    position on its rails (m). Inputs ``u = [δS, u_x, δR, u_y]``: stern-plane angle (rad, + trailing edge
+    down: nose down), longitudinal rail force (N), rudder angle (rad, + makes the tail go to port: nose to
+    starboard, ψ increasing) and lateral rail force (N, + starboard).
+
+Mechanics (derived from the kinetic energy, not from the longitudinal rows)
+    Generalized velocity ν = (u, v, w, p, q, r, ṙ_x, ṙ_y). Kinetic energy of hull + fluid + point mass::
+
+        T = ½ νᵀ D ν + ½ m̄ |v + Ω × r_m + (ṙ_x, ṙ_y, 0)|²,   r_m = (r_x, r_y, γ)
+
+    D: the uniform hull (m − m̄, CG at the CB) with its inertias, Lamb's added mass of the spheroid
+    (X, Y = Z, M = N, K = 0) and the fins' strip-theory added mass: ½ Z_f (w + (l/2) q)² for the planes,
+    ½ Y_f (v − (l/2) r)² for the rudder, and the roll term ½ (Z_f s_p² + Y_f s_r²)/3 p² (fins rooted on
+    the axis at x = −l/2). The equations are Kirchhoff's for the body and Lagrange's for the rails,
+    with P = ∂T/∂v, Π = ∂T/∂Ω, p_r = ∂T/∂ṙ::
+
+        Ṗ = P × Ω + F,   Π̇ = Π × Ω + P × v + τ,   ṗ_r − ∂T/∂r = Q_r
+
+    i.e. M(r) ν̇ = [P × Ω; Π × Ω + P × v; ∂T/∂r] − Ṁ ν + τ_ext with M = ∂²T/∂ν² (Fossen's
+    M ν̇ + C(ν) ν + D(ν) ν + g(η) = τ, the Coriolis and centripetal terms C(ν)ν of the body, the fluid and
+    the moving mass all coming from the momenta). CasADi differentiates T symbolically (:func:`_model`);
+    the energy test checks the result against an energy written out separately.
+
+External forces (F, τ about the CB, Q_r on the rails)
+    * gravity: neutral buoyancy, so only the point mass's weight m̄ g ẑ at r_m acts (ẑ = (−sθ, cθ sφ, cθ cφ)
+      the earth's down axis in body axes): τ = r_m × m̄ g ẑ (the roll and pitch restoring moment of the
+      CG below the CB, γ = 0.125 m), Q_r = m̄ g (ẑ_1, ẑ_2) (the mass slides to the low side);
+    * rails: Q_x = u_x − k r_x − b ṙ_x, Q_y = u_y − k_y r_y − b_y ṙ_y (internal: no force on the hull);
+    * cable: constant magnitude F̄ at the nose (l/2, 0, 0) toward the depressor's nominal position, L + l/2
+      ahead of the CB's trim position on the track at the trim depth: the earth-frame direction
+      (L + (l/2)(1 − cψ cθ), −y − (l/2) sψ cθ, −(b3 − (l/2) sθ)) (TowFish-v1's nose-aft geometry; reach L
+      without ``cable_nose_aft``), rotated into body axes — its lateral component pulls the fish back to
+      the track and yaws its nose toward the depressor;
+    * hull: lift and drag of the total angle of attack α_t between the flow and the axis (a body of
+      revolution: the force lies in the plane of the flow and the axis), the paper's coefficients:
+      F = −½ρS[(C_D0 + ε C_Lα² α_t²) V (u, v, w) + C_Lα (α_t/sin α_t)(−(v² + w²), u v, u w)], no moment
+      (the paper's T_body = 0: the Munk moment is in the added mass). With v = 0 it is the paper's 2-D
+      form with α = atan2(w, u);
+    * fins, each its own 2-D lifting surface at its spanwise centre of pressure (the paper's lift/drag
+      with its fin angle): the planes (±y_cp, starboard and port, S_t/2 each) see the normal velocity
+      w + (l/2) q (``tail_pitch_damping``) ± p y_cp (``fin_roll_damping``) and the angle δS; the rudder
+      fins (upper z = −z_cp and lower z = +z_cp, S_r/2 each) see v − (l/2) r ∓ p z_cp and δR. Chordwise
+      velocity u for all (the ∓ r y_cp of a plane's chordwise speed and each fin's spanwise flow are left
+      out). In reversed flow (u < 0) a fin's angle is atan(normal/u), the angle to the stream arriving at its
+      trailing edge (TowFish-v1 uses atan2 there, ±π): mirror symmetric, so a fin with no normal velocity makes
+      no lift. The longitudinal model agrees with TowFish-v1 in forward flow.
+
+Cross-current
+    A uniform lateral current v_c (earth frame) adds v_c to ẏ and nothing else: the velocities are relative
+    to the water, and a neutrally buoyant body (mass = displaced mass) is carried by a uniformly
+    accelerating stream without a relative-velocity jump, so a current step only moves the depressor's
+    track relative to the water. The depressor itself is held on the track.
+
+Coefficients: every one comes from :class:`~towfish_env.physics.dynamics3d_params.TowFish3DParams`, the
+longitudinal ones from its ``longitudinal`` TowFishParams (TowFish-v1's, sources in that class and in
+docs/model.md); the table with units and sources is docs/towfish3d.md.
+
+Rail stops: resting on a stop and pushed outward, the constraint force holding the mass there is solved
+(both rails at once if both are on stops; activity from the unconstrained acceleration); a mass past a stop
+is put back and stopped by a perfectly plastic impact that keeps the body momenta (P, Π) (:func:`step`).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from typing import Any
+
+import numpy as np
+
+from towfish_env.physics.dynamics3d_params import TowFish3DLimits, TowFish3DParams
+
+__all__ = [
+    "INPUT_NAMES",
+    "INPUT_UNITS",
+    "LATERAL",
+    "LONGITUDINAL",
+    "N_INPUT",
+    "N_STATE",
+    "STATE_NAMES",
+    "STATE_UNITS",
+    "casadi_rhs_function",
+    "energy",
+    "kick",
+    "linearize",
+    "mass_matrix",
+    "rhs",
+    "simulate",
+    "step",
+]
+
+STATE_NAMES = ("b3", "theta", "q", "du", "w", "rx", "rx_dot", "y", "phi", "psi", "v", "p", "r", "ry", "ry_dot")
+STATE_UNITS = ("m", "rad", "rad/s", "m/s", "m/s", "m", "m/s", "m", "rad", "rad", "m/s", "rad/s", "rad/s", "m", "m/s")
+INPUT_NAMES = ("delta_s", "u_x", "delta_r", "u_y")
+INPUT_UNITS = ("rad", "N", "rad", "N")
+N_STATE = 15
+N_INPUT = 4
+LONGITUDINAL = tuple(range(7))
+"""State indices of the longitudinal block (TowFish-v1's state, same order)."""
+LATERAL = tuple(range(7, 15))
+"""State indices of the lateral-directional block."""
+_NU = (3, 10, 4, 11, 2, 12, 6, 14)
+"""State indices of ν = (u − V̄, v, w, p, q, r, ṙ_x, ṙ_y)."""
+
+
+def _cross(a, b):
+    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+
+
+def _kinetic_energy(params: TowFish3DParams, nu, rx, ry):
+    """T(ν, r) as a CasADi expression (the module docstring's formula)."""
+    lon = params.longitudinal
+    half_l = 0.5 * lon.length
+    mh = params.hull_mass
+    ixx, iyy, izz = params.hull_inertia
+    xa, ya, za, ka, ma, na = params.hull_added_mass
+    zf, yf = lon.fin_added_mass, params.rudder_added_mass
+    u, v, w, p, q, r, rxd, ryd = (nu[i] for i in range(8))
+    diag = (mh + xa) * u * u + (mh + ya) * v * v + (mh + za) * w * w
+    diag += (ixx + ka + params.fin_roll_added_inertia) * p * p + (iyy + ma) * q * q + (izz + na) * r * r
+    fins = zf * (w + half_l * q) ** 2 + yf * (v - half_l * r) ** 2
+    omega = [p, q, r]
+    vm = [a + b for a, b in zip([u, v, w], _cross(omega, [rx, ry, lon.gamma]), strict=True)]
+    vm = [vm[0] + rxd, vm[1] + ryd, vm[2]]
+    point = lon.moving_mass * (vm[0] * vm[0] + vm[1] * vm[1] + vm[2] * vm[2])
+    return 0.5 * (diag + fins + point)
+
+
+def _fin(ca, rho, area, cla, cd0, eps, u, normal, angle):
+    """Chordwise and normal force (N) of a fin of ``area`` seeing chordwise ``u`` and normal velocity ``normal``."""
+    speed2 = u * u + normal * normal
+    speed = ca.sqrt(speed2 + 1e-300)
+    # angle of attack: the paper's atan2 in forward flow; in reversed flow (u < 0) the angle to the stream arriving at
+    # the trailing edge, atan(normal/u) in (−π/2, π/2), so zero normal velocity gives zero lift (mirror symmetric)
+    u_rev = ca.if_else(u < 0.0, u, -1.0)
+    alpha = ca.if_else(u < 0.0, ca.atan(normal / u_rev), ca.atan2(normal, u))
+    cl = cla * (alpha + angle)
+    qs = 0.5 * rho * speed2 * area
+    drag = -(cd0 + eps * cl * cl) * qs
+    lift = -cl * qs
+    return (u * drag - normal * lift) / speed, (normal * drag + u * lift) / speed
+
+
+def _hull_force(ca, lon, u, v, w):
+    """Lift and drag of the hull at the total angle of attack (module docstring), body axes (N)."""
+    cross2 = v * v + w * w
+    speed2 = u * u + cross2 + 1e-300
+    speed = ca.sqrt(speed2)
+    s2 = cross2 / speed2  # sin² α_t
+    cos_t = u / speed
+    small = ca.logic_and(s2 < 1e-8, cos_t > 0.0)
+    s2_safe = ca.if_else(s2 < 1e-8, 1e-8, s2)
+    k_series = 1.0 + s2 / 6.0 + 3.0 * s2 * s2 / 40.0  # α_t / sin α_t = asin(σ)/σ, error O(σ⁶)
+    k_exact = ca.atan2(ca.sqrt(s2_safe), cos_t) / ca.sqrt(s2_safe)
+    k = ca.if_else(small, k_series, k_exact)
+    alpha2 = k * k * s2
+    half_rho_s = 0.5 * lon.rho * lon.body_area
+    cla = lon.body_lift_slope
+    drag = (lon.body_cd0 + lon.body_epsilon * cla * cla * alpha2) * speed
+    f1 = -half_rho_s * (drag * u - cla * k * cross2)
+    f2 = -half_rho_s * (drag * v + cla * k * u * v)
+    f3 = -half_rho_s * (drag * w + cla * k * u * w)
+    return [f1, f2, f3]
+
+
+def _model(params: TowFish3DParams):
+    """The symbolic model: (x, u, speed, fbar, current, rail_max (2)) -> ẋ, constrained and free, and M(r)."""
+    import casadi as ca
+
+    lon = params.longitudinal
+    x = ca.SX.sym("x", N_STATE)
+    uin = ca.SX.sym("u", N_INPUT)
+    vbar = ca.SX.sym("speed")
+    fbar = ca.SX.sym("fbar")
+    current = ca.SX.sym("current")
+    rail_max = ca.SX.sym("rail_max", 2)
+    b3, theta, q, du, w, rx, rxd = (x[i] for i in LONGITUDINAL)
+    y, phi, psi, v, p, r, ry, ryd = (x[i] for i in LATERAL)
+    u = vbar + du
+    delta_s, u_x, delta_r, u_y = (uin[i] for i in range(N_INPUT))
+
+    nu_sym = ca.SX.sym("nu", 8)
+    r_sym = ca.SX.sym("r", 2)
+    t_expr = _kinetic_energy(params, nu_sym, r_sym[0], r_sym[1])
+    mom_expr = ca.gradient(t_expr, nu_sym)
+    mass_expr = ca.jacobian(mom_expr, nu_sym)
+    mass_fn = ca.Function("mass_matrix", [r_sym], [mass_expr])
+    dmom_dr = ca.Function("dmom_dr", [nu_sym, r_sym], [ca.jacobian(mom_expr, r_sym), ca.gradient(t_expr, r_sym)])
+    nu = ca.vertcat(u, v, w, p, q, r, rxd, ryd)
+    rr = ca.vertcat(rx, ry)
+    mom = ca.mtimes(mass_fn(rr), nu)
+    jac_r, dt_dr = dmom_dr(nu, rr)
+    big_p = [mom[0], mom[1], mom[2]]
+    big_pi = [mom[3], mom[4], mom[5]]
+    lin = [u, v, w]
+    ang = [p, q, r]
+
+    sphi, cphi = ca.sin(phi), ca.cos(phi)
+    sth, cth = ca.sin(theta), ca.cos(theta)
+    spsi, cpsi = ca.sin(psi), ca.cos(psi)
+    rot = ca.vertcat(
+        ca.horzcat(cpsi * cth, -spsi * cphi + cpsi * sth * sphi, spsi * sphi + cpsi * cphi * sth),
+        ca.horzcat(spsi * cth, cpsi * cphi + sphi * sth * spsi, -cpsi * sphi + sth * spsi * cphi),
+        ca.horzcat(-sth, cth * sphi, cth * cphi),
+    )
+    force = [0.0, 0.0, 0.0]
+    torque = [0.0, 0.0, 0.0]
+
+    def apply(f, at):
+        for i in range(3):
+            force[i] = force[i] + f[i]
+        tq = _cross(at, f)
+        for i in range(3):
+            torque[i] = torque[i] + tq[i]
+
+    # gravity on the point mass (neutral buoyancy: the hull's weight and the buoyancy cancel at the CB)
+    zhat = [-sth, cth * sphi, cth * cphi]
+    mg = lon.moving_mass * lon.gravity
+    apply([mg * zhat[0], mg * zhat[1], mg * zhat[2]], [rx, ry, lon.gamma])
+    apply([-mg * zhat[0], -mg * zhat[1], -mg * zhat[2]], [0.0, 0.0, 0.0])  # buoyancy m g less the hull's weight
+    half_l = 0.5 * lon.length
+
+    # cable at the nose, toward the depressor's nominal position
+    if lon.include_cable:
+        aft = half_l * (1.0 - cpsi * cth) if lon.cable_nose_aft else 0.0
+        d_earth = ca.vertcat(lon.cable_length + aft, -y - half_l * spsi * cth, -(b3 - half_l * sth))
+        d_body = ca.mtimes(rot.T, d_earth) * (fbar / ca.norm_2(d_earth))
+        apply([d_body[0], d_body[1], d_body[2]], [half_l, 0.0, 0.0])
+
+    if lon.include_viscous:
+        apply(_hull_force(ca, lon, u, v, w), [0.0, 0.0, 0.0])
+        pitch_rate = half_l * q if lon.tail_pitch_damping else 0.0
+        yaw_rate = -half_l * r if lon.tail_pitch_damping else 0.0
+        for side in (1.0, -1.0):  # stern planes: starboard, port
+            yc = side * params.plane_station
+            roll = p * yc if params.fin_roll_damping else 0.0
+            f1, f3 = _fin(
+                ca, lon.rho, 0.5 * lon.tail_area, lon.tail_lift_slope, lon.tail_cd0, lon.tail_epsilon,
+                u, w + pitch_rate + roll, delta_s,
+            )  # fmt: skip
+            apply([f1, 0.0, f3], [-half_l, yc, 0.0])
+        if params.rudder_count:
+            for side in (-1.0, 1.0):  # rudder fins: upper (z < 0), lower
+                zc = side * params.rudder_station
+                roll = -p * zc if params.fin_roll_damping else 0.0
+                f1, f2 = _fin(
+                    ca, lon.rho, 0.5 * params.rudder_area, params.rudder_lift_slope, params.rudder_cd0_value,
+                    params.rudder_epsilon, u, v + yaw_rate + roll, delta_r,
+                )  # fmt: skip
+                apply([f1, f2, 0.0], [-half_l, 0.0, zc])
+
+    springs = 1.0 if lon.include_spring_damper else 0.0
+    dampers = springs if params.include_rail_damping else 0.0
+    q_x = u_x + mg * zhat[0] - springs * lon.spring_stiffness * rx - dampers * lon.spring_damping * rxd
+    q_y = (
+        u_y
+        + mg * zhat[1]
+        - springs * params.lateral_spring_stiffness * ry
+        - dampers * params.lateral_spring_damping * ryd
+    )
+    # gravity on the rails is in q_x, q_y; the body's share of it was applied above
+    pxo = _cross(big_p, ang)
+    pio = _cross(big_pi, ang)
+    pv = _cross(big_p, lin)
+    gen = ca.vertcat(
+        pxo[0] + force[0], pxo[1] + force[1], pxo[2] + force[2],
+        pio[0] + pv[0] + torque[0], pio[1] + pv[1] + torque[1], pio[2] + pv[2] + torque[2],
+        dt_dr[0] + q_x, dt_dr[1] + q_y,
+    )  # fmt: skip
+    rhs_vec = gen - ca.mtimes(jac_r, ca.vertcat(rxd, ryd))
+    mass = mass_fn(rr)
+    acc = ca.solve(mass, rhs_vec)
+    z = ca.solve(mass, ca.SX.eye(8)[:, 6:8])  # columns of M⁻¹ of the two rail coordinates
+
+    def pushing(pos, vel, a, limit):
+        out = ca.logic_and(ca.logic_and(pos >= limit, vel >= 0.0), a > 0.0)
+        return ca.logic_or(out, ca.logic_and(ca.logic_and(pos <= -limit, vel <= 0.0), a < 0.0))
+
+    ax, ay = acc[6], acc[7]
+    on_x = pushing(rx, rxd, ax, rail_max[0])
+    on_y = pushing(ry, ryd, ay, rail_max[1])
+    gxx, gxy, gyy = z[6, 0], z[7, 0], z[7, 1]
+    det = gxx * gyy - gxy * gxy
+    lam_x = ca.if_else(on_y, -(gyy * ax - gxy * ay) / det, -ax / gxx)
+    lam_y = ca.if_else(on_x, -(gxx * ay - gxy * ax) / det, -ay / gyy)
+    acc_c = acc + ca.if_else(on_x, lam_x, 0.0) * z[:, 0] + ca.if_else(on_y, lam_y, 0.0) * z[:, 1]
+
+    def xdot(a):
+        tan_th = sth / cth
+        return ca.vertcat(
+            -u * sth + v * cth * sphi + w * cth * cphi,  # ḃ3
+            q * cphi - r * sphi,  # θ̇
+            a[4], a[0], a[2], rxd, a[6],
+            rot[1, 0] * u + rot[1, 1] * v + rot[1, 2] * w + current,  # ẏ
+            p + (q * sphi + r * cphi) * tan_th,  # φ̇
+            (q * sphi + r * cphi) / cth,  # ψ̇
+            a[1], a[3], a[5], ryd, a[7],
+        )  # fmt: skip
+
+    args = [x, uin, vbar, fbar, current, rail_max]
+    names = ["x", "u", "speed", "fbar", "current", "rail_max"]
+    free = ca.Function("rhs3d", args, [xdot(acc)], names, ["xdot"])
+    constrained = ca.Function("rhs3d_rails", args, [xdot(acc_c)], names, ["xdot"])
+    return free, constrained, mass_fn
+
+
+@functools.lru_cache(maxsize=16)
+def _functions(params: TowFish3DParams) -> dict[str, Any]:
+    """The model's CasADi functions for ``params`` (built once per parameter set)."""
+    import casadi as ca
+
+    free, constrained, mass_fn = _model(params)
+    x = ca.SX.sym("x", N_STATE)
+    uin = ca.SX.sym("u", N_INPUT)
+    vbar, fbar, current = ca.SX.sym("speed"), ca.SX.sym("fbar"), ca.SX.sym("current")
+    rail = ca.SX.sym("rail_max", 2)
+    f = free(x, uin, vbar, fbar, current, rail)
+    jac = ca.Function("jac3d", [x, uin, vbar, fbar], [ca.jacobian(f, x), ca.jacobian(f, uin)])
+    # one RK4 sub-step of h with the fin and rudder angles given at its start, middle and end
+    h = ca.SX.sym("h")
+    ang = ca.SX.sym("angles", 2, 3)  # rows δS, δR; columns start, middle, end
+    force = ca.SX.sym("force", 2)
+
+    def uat(col):
+        return ca.vertcat(ang[0, col], force[0], ang[1, col], force[1])
+
+    k1 = constrained(x, uat(0), vbar, fbar, current, rail)
+    k2 = constrained(x + 0.5 * h * k1, uat(1), vbar, fbar, current, rail)
+    k3 = constrained(x + 0.5 * h * k2, uat(1), vbar, fbar, current, rail)
+    k4 = constrained(x + h * k3, uat(2), vbar, fbar, current, rail)
+    xn = x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    substep = ca.Function("rk4_3d", [x, ang, force, vbar, fbar, current, rail, h], [xn])
+    # RK4 on the free model under linear state feedback u = −K x (no limits, no stops): a whole run in one call
+    gain = ca.SX.sym("gain", N_INPUT, N_STATE)
+
+    def f_fb(xs):
+        return free(xs, -ca.mtimes(gain, xs), vbar, fbar, current, rail)
+
+    g1 = f_fb(x)
+    g2 = f_fb(x + 0.5 * h * g1)
+    g3 = f_fb(x + 0.5 * h * g2)
+    g4 = f_fb(x + h * g3)
+    rk4_fb = ca.Function(
+        "rk4_fb", [x, gain, vbar, fbar, current, rail, h], [x + h / 6.0 * (g1 + 2.0 * g2 + 2.0 * g3 + g4)]
+    )
+    functions = {"free": free, "constrained": constrained, "mass": mass_fn, "jac": jac, "substep": substep}
+    return {**functions, "rk4_fb": rk4_fb}
+
+
+def _vector(name: str, value, size: int) -> np.ndarray:
+    arr = np.asarray(value, dtype=float).reshape(-1)
+    if arr.size != size:
+        raise ValueError(f"{name} must have {size} entries, got {arr.size}")
+    return arr
+
+
+def rhs(
+    params: TowFish3DParams, speed: float, x: np.ndarray, u: np.ndarray = (0.0,) * 4, current: float = 0.0
+) -> np.ndarray:
+    """ẋ = f(x, u) at nominal speed ``speed`` (m/s), F̄ = the trim's tow force, no rail stops, no limits."""
+    fn = _functions(params)["free"]
+    out = fn(_vector("x", x, N_STATE), _vector("u", u, N_INPUT), speed, params.tow_force(speed), current, [1e9, 1e9])
+    return np.asarray(out, dtype=float).reshape(-1)
+
+
+def linearize(
+    params: TowFish3DParams, speed: float, x: np.ndarray | None = None, u: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """A = ∂f/∂x, B = ∂f/∂u (physical units) by CasADi's exact differentiation; default at the trim x = 0, u = 0."""
+    x0 = np.zeros(N_STATE) if x is None else _vector("x", x, N_STATE)
+    u0 = np.zeros(N_INPUT) if u is None else _vector("u", u, N_INPUT)
+    a_mat, b_mat = _functions(params)["jac"](x0, u0, speed, params.tow_force(speed))
+    return np.asarray(a_mat, dtype=float), np.asarray(b_mat, dtype=float)
+
+
+def simulate(
+    params: TowFish3DParams,
+    speed: float,
+    x0: np.ndarray,
+    t_end: float,
+    dt: float = 0.01,
+    gain: np.ndarray | None = None,
+    current: float = 0.0,
+) -> np.ndarray:
+    """States (n + 1, 15) every ``dt`` s to ``t_end`` under u = −K x (``gain`` K (4, 15); None = no input), RK4
+    on the free model (no actuator limits, no rail stops: the paper's Section 3 setting)."""
+    n = round(t_end / dt)
+    if not 1 <= n <= 10_000_000:
+        raise ValueError(f"t_end/dt must give 1 to 1e7 steps, got t_end={t_end!r}, dt={dt!r}")
+    k = np.zeros((N_INPUT, N_STATE)) if gain is None else np.asarray(gain, dtype=float)
+    if k.shape != (N_INPUT, N_STATE):
+        raise ValueError(f"gain must have shape ({N_INPUT}, {N_STATE}), got {k.shape}")
+    run = _functions(params)["rk4_fb"].mapaccum(n)
+    xs = run(_vector("x0", x0, N_STATE), k, speed, params.tow_force(speed), current, [1e9, 1e9], dt)
+    return np.vstack([np.asarray(x0, dtype=float).reshape(1, -1), np.asarray(xs, dtype=float).T])
+
+
+def mass_matrix(params: TowFish3DParams, rx: float, ry: float) -> np.ndarray:
+    """M(r) = ∂²T/∂ν² (8×8, ν = (u, v, w, p, q, r, ṙ_x, ṙ_y); kg, kg·m, kg·m²)."""
+    return np.asarray(_functions(params)["mass"]([rx, ry]), dtype=float)
+
+
+def casadi_rhs_function(params: TowFish3DParams) -> Any:
+    """CasADi Function f(x[15], u[4], speed) -> ẋ with F̄ = the trim's tow force (quadratic in speed), no current."""
+    import casadi as ca
+
+    free = _functions(params)["free"]
+    x, uin, v = ca.SX.sym("x", N_STATE), ca.SX.sym("u", N_INPUT), ca.SX.sym("speed")
+    fbar = params.tow_force(1.0) * v * v
+    return ca.Function(
+        "towfish3d_rhs", [x, uin, v], [free(x, uin, v, fbar, 0.0, [1e9, 1e9])], ["x", "u", "speed"], ["xdot"]
+    )
+
+
+def energy(params: TowFish3DParams, x: np.ndarray, speed: float = 0.0) -> float:
+    """Kinetic energy from M(r) plus the point mass's potential −m̄ g r_m·ẑ (+ the rail springs) (J)."""
+    x = _vector("x", x, N_STATE)
+    nu = x[list(_NU)].copy()
+    nu[0] += speed
+    lon = params.longitudinal
+    theta, phi = x[1], x[8]
+    zhat = np.array([-math.sin(theta), math.cos(theta) * math.sin(phi), math.cos(theta) * math.cos(phi)])
+    r_m = np.array([x[5], x[13], lon.gamma])
+    potential = -lon.moving_mass * lon.gravity * float(r_m @ zhat)
+    if lon.include_spring_damper:
+        potential += 0.5 * (lon.spring_stiffness * x[5] ** 2 + params.lateral_spring_stiffness * x[13] ** 2)
+    return 0.5 * float(nu @ mass_matrix(params, x[5], x[13]) @ nu) + potential
+
+
+def kick(params: TowFish3DParams, x: np.ndarray, roll_rate: float = 0.0, yaw_rate: float = 0.0) -> np.ndarray:
+    """The state after an angular impulse about the body's 1 and 3 axes that jumps p by ``roll_rate`` and r by
+    ``yaw_rate`` (rad/s): Δν = M⁻¹ (0, 0, 0, ΔΠ1, 0, ΔΠ3, 0, 0), linear and rail momenta unchanged."""
+    x = _vector("x", x, N_STATE).copy()
+    minv = np.linalg.inv(mass_matrix(params, x[5], x[13]))
+    sub = minv[np.ix_([3, 5], [3, 5])]
+    impulse = np.linalg.solve(sub, [roll_rate, yaw_rate])
+    dnu = minv[:, [3, 5]] @ impulse
+    x[list(_NU)] += dnu
+    return x
+
+
+def _ramp(delta0: float, cmd: float, rate: float, t: float) -> float:
+    """Servo angle ``t`` s after a command: a ramp at the slew rate ``rate`` (rad/s) until it reaches ``cmd``."""
+    move = cmd - delta0
+    limit = rate * t
+    return delta0 + (limit if move > limit else -limit if move < -limit else move)
+
+
+def _rail_impacts(params: TowFish3DParams, x: np.ndarray, rail_max: tuple[float, float]) -> tuple[bool, bool]:
+    """Put a mass past a stop back on it with a plastic impact keeping P and Π; returns (hit x, hit y)."""
+    hits = []
+    for pos_i, vel_i, nu_i, limit in ((5, 6, 6, rail_max[0]), (13, 14, 7, rail_max[1])):
+        if -limit < x[pos_i] < limit:
+            hits.append(False)
+            continue
+        hits.append(True)
+        if abs(x[pos_i]) == limit and x[vel_i] == 0.0:
+            continue
+        mass = mass_matrix(params, x[5], x[13])
+        nu = x[list(_NU)]
+        x[pos_i] = math.copysign(limit, x[pos_i])
+        minv = np.linalg.inv(mass_matrix(params, x[5], x[13]))
+        mom = mass @ nu  # momenta kept through the relocation and the impact
+        nu_new = minv @ mom
+        impulse = -nu_new[nu_i] / minv[nu_i, nu_i]
+        nu_new = nu_new + impulse * minv[:, nu_i]
+        nu_new[nu_i] = 0.0
+        x[list(_NU)] = nu_new
+    return hits[0], hits[1]
+
+
+def step(
+    params: TowFish3DParams,
+    limits: TowFish3DLimits,
+    speed: float,
+    x: np.ndarray,
+    u: np.ndarray,
+    applied: tuple[float, float] = (0.0, 0.0),
+    dt: float = 0.1,
+    n_substeps: int = 5,
+    current: float = 0.0,
+) -> tuple[np.ndarray, tuple[float, float], tuple[bool, bool]]:
+    """One control period: the fin and rudder servos ramp from ``applied`` toward the commands u[0], u[2] at their
+    slew rates (the ramp evaluated at each RK4 stage), the rail forces u[1], u[3] held; RK4 with the rail stops.
+
+    ``u`` is already limited (angles and forces within their limits). Returns the state, the applied
+    (δS, δR) at the end and whether each rail touched a stop."""
+    fn = _functions(params)["substep"]
+    lon = limits.longitudinal
+    rates = (math.radians(lon.fin_rate_deg_s), math.radians(limits.rudder_rate_deg_s))
+    rail = (float(lon.rail_max), float(limits.lateral_rail_max))
+    fbar = params.tow_force(speed)
+    cmd = (float(u[0]), float(u[2]))
+    forces = [float(u[1]), float(u[3])]
+    x = _vector("x", x, N_STATE).copy()
+    h = dt / n_substeps
+    hit = [False, False]
+    for j in range(n_substeps):
+        t0 = j * h
+        angles = np.array(
+            [[_ramp(applied[i], cmd[i], rates[i], t0 + s * h) for s in (0.0, 0.5, 1.0)] for i in range(2)]
+        )
+        x = np.asarray(fn(x, angles, forces, speed, fbar, current, np.array(rail), h), dtype=float).reshape(-1)
+        hx, hy = _rail_impacts(params, x, rail)
+        hit = [hit[0] or hx, hit[1] or hy]
+    end = (_ramp(applied[0], cmd[0], rates[0], dt), _ramp(applied[1], cmd[1], rates[1], dt))
+    return x, end, (hit[0], hit[1])
