@@ -89,6 +89,8 @@ __all__ = [
     "N_STATE",
     "STATE_NAMES",
     "STATE_UNITS",
+    "TowFish3DLimits",
+    "TowFish3DParams",
     "casadi_rhs_function",
     "energy",
     "kick",

@@ -1,0 +1,184 @@
+r"""The 6-DOF tow-fish (:mod:`towfish_env.physics.dynamics3d`) as a :class:`~towfish_env.models.base.Model`.
+
+State x = [b3, θ, q, u − V̄, w, r_x, ṙ_x | y, φ, ψ, v, p, r, r_y, ṙ_y] (longitudinal block in TowFish-v1's
+order, then the lateral-directional block); inputs u = [δS, u_x, δR, u_y] (rad, N, rad, N); observation
+[x̃ (15), δS_applied / fin_max, δR_applied / rudder_max, (V̄ − 1.75) / 1.25] with x̃ = T_x x.
+
+Nondimensionalization as the longitudinal model's (mass m, length l, time l/V̄): positions / l, angles as
+they are, rates · l/V̄, velocities / V̄, forces · l/(m V̄²). Default cost: the paper's Q = 1000 on depth and
+pitch, mirrored to the lateral offset, roll and heading (1000 each); R = 100 on each fin angle, 1 on each rail
+force (the paper's R for δS, u_m̄ applied to δR, u_y).
+
+:func:`lateral_eigen` gives the lateral-directional modes; ``python benchmarks/towfish3d_lateral.py --eigen``
+prints them at 0.5 and 3 m/s with the passive stability finding (docs/towfish3d.md).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from towfish_env.models.base import Layout, Model, ObsState, register_model
+from towfish_env.physics import dynamics3d
+from towfish_env.physics.parameters import PAPER_Q, PAPER_R, SPEED_HALF, SPEED_MID, SPEED_RANGE
+
+__all__ = ["TOWFISH3D", "TowFish3DModel", "lateral_eigen"]
+
+_LENGTH = ("b3", "rx", "y", "ry")
+_RATE = ("q", "p", "r")
+_VELOCITY = ("du", "w", "rx_dot", "v", "ry_dot")
+
+
+class TowFish3DModel(Model):
+    """Surge, sway, heave, roll, pitch and yaw of the towed spheroid; stern planes, rudder, a mass on two rails."""
+
+    name = "towfish3d"
+    state = Layout(dynamics3d.STATE_NAMES, dynamics3d.STATE_UNITS)
+    inputs = Layout(dynamics3d.INPUT_NAMES, dynamics3d.INPUT_UNITS)
+    observation = Layout(
+        (*(f"{n}_nd" for n in dynamics3d.STATE_NAMES), "delta_s_applied", "delta_r_applied", "speed"),
+        ("1",) * (dynamics3d.N_STATE + 3),
+    )
+    actuator_sets = {
+        "all": (0, 1, 2, 3),
+        "lateral": (2, 3),
+        "rudder": (2,),
+        "lateral_mass": (3,),
+        "longitudinal": (0, 1),
+    }
+    speed_range = SPEED_RANGE
+    default_q = (*PAPER_Q, 1000.0, 1000.0, 1000.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    default_r = (*PAPER_R, *PAPER_R)
+    lateral = dynamics3d.LATERAL
+    longitudinal = dynamics3d.LONGITUDINAL
+
+    def default_params(self) -> dynamics3d.TowFish3DParams:
+        return dynamics3d.TowFish3DParams()
+
+    def default_limits(self) -> dynamics3d.TowFish3DLimits:
+        return dynamics3d.TowFish3DLimits()
+
+    def state_scale(self, params: dynamics3d.TowFish3DParams, speed: float) -> np.ndarray:
+        length = params.longitudinal.length
+        scale = {**dict.fromkeys(_LENGTH, 1 / length), **dict.fromkeys(_RATE, length / speed)}
+        scale.update(dict.fromkeys(_VELOCITY, 1 / speed))
+        return np.array([scale.get(n, 1.0) for n in self.state.names])
+
+    def input_scale(self, params: dynamics3d.TowFish3DParams, speed: float) -> np.ndarray:
+        force = params.longitudinal.length / (params.longitudinal.mass * speed**2)
+        return np.array([1.0, force, 1.0, force])
+
+    def time_scale(self, params: dynamics3d.TowFish3DParams, speed: float | np.ndarray) -> float | np.ndarray:
+        return params.longitudinal.length / speed
+
+    def input_limits(self, limits: dynamics3d.TowFish3DLimits) -> np.ndarray:
+        """|u| limits of all four inputs (rad, N, rad, N)."""
+        lon = limits.longitudinal
+        return np.array(
+            [
+                math.radians(lon.fin_max_deg),
+                lon.force_max,
+                math.radians(limits.rudder_max_deg),
+                limits.lateral_force_max,
+            ]
+        )
+
+    def action_scale(self, limits: dynamics3d.TowFish3DLimits, actuators: str) -> np.ndarray:
+        return self.input_limits(limits)[list(self.check_actuators(actuators))]
+
+    def rhs(
+        self, params: dynamics3d.TowFish3DParams, speed: float, x: np.ndarray, u: np.ndarray = (0.0,) * 4
+    ) -> np.ndarray:
+        return dynamics3d.rhs(params, speed, x, u)
+
+    def linearize(
+        self, params: dynamics3d.TowFish3DParams, speed: float, x: np.ndarray | None = None, u: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        return dynamics3d.linearize(params, speed, x, u)
+
+    def design_state(self, params: dynamics3d.TowFish3DParams, pitch_deg: float = 15.0) -> np.ndarray:
+        x0 = np.zeros(dynamics3d.N_STATE)
+        x0[1] = math.radians(pitch_deg)
+        return x0
+
+    def attitude_state(self, yaw_deg: float = 0.0, roll_deg: float = 0.0, pitch_deg: float = 0.0) -> np.ndarray:
+        """At rest at the trim with the given initial heading, roll and pitch (the lateral design disturbances)."""
+        x0 = np.zeros(dynamics3d.N_STATE)
+        x0[[9, 8, 1]] = np.radians([yaw_deg, roll_deg, pitch_deg])
+        return x0
+
+    def step(
+        self,
+        params: dynamics3d.TowFish3DParams,
+        limits: dynamics3d.TowFish3DLimits,
+        speed: float,
+        x: np.ndarray,
+        u: np.ndarray,
+        dt: float = 0.1,
+        n_substeps: int = 5,
+        applied: tuple[float, float] = (0.0, 0.0),
+        current: float = 0.0,
+    ) -> np.ndarray:
+        """One control period (:func:`dynamics3d.step`) with ``u`` clipped to the limits; the fin and rudder angles
+        it ends at are ``self.last_applied`` and the rail stops touched ``self.last_hits``."""
+        high = self.input_limits(limits)
+        uc = np.clip(np.asarray(u, dtype=float).reshape(-1), -high, high)
+        x_new, self.last_applied, self.last_hits = dynamics3d.step(
+            params, limits, speed, x, uc, applied, dt, n_substeps, current
+        )
+        return x_new
+
+    def casadi_rhs(self, params: dynamics3d.TowFish3DParams) -> Any:
+        return dynamics3d.casadi_rhs_function(params)
+
+    def encode_obs(
+        self,
+        params: dynamics3d.TowFish3DParams,
+        limits: dynamics3d.TowFish3DLimits,
+        speed: float,
+        x: np.ndarray,
+        applied: np.ndarray,
+    ) -> np.ndarray:
+        xs = np.asarray(x, dtype=float) * self.state_scale(params, speed)
+        high = self.input_limits(limits)
+        extra = [float(applied[0]) / high[0], float(applied[2]) / high[2], (float(speed) - SPEED_MID) / SPEED_HALF]
+        return np.append(xs, extra).astype(np.float32)
+
+    def decode_obs(
+        self, params: dynamics3d.TowFish3DParams, limits: dynamics3d.TowFish3DLimits, observation: np.ndarray
+    ) -> ObsState:
+        obs, _ = self.observation_batch(observation)
+        speed = np.clip(SPEED_MID + SPEED_HALF * obs[:, 17], *SPEED_RANGE)
+        x = obs[:, :15] / self.scales_over_speeds(params, speed)[0]
+        high = self.input_limits(limits)
+        applied = np.full((obs.shape[0], self.n_input), np.nan)
+        applied[:, 0] = obs[:, 15] * high[0]
+        applied[:, 2] = obs[:, 16] * high[2]
+        return ObsState(x, speed, applied)
+
+
+TOWFISH3D = register_model(TowFish3DModel(), env_ids=("TowFish3D-v0",))
+
+
+def lateral_eigen(params: dynamics3d.TowFish3DParams | None = None, speed: float = 3.0) -> list[dict[str, Any]]:
+    """The lateral-directional block's open-loop modes at the straight-tow trim, slowest first: eigenvalue,
+    damping ratio, and the state dominating its eigenvector (on the nondimensional states)."""
+    params = TOWFISH3D.default_params() if params is None else params
+    a_mat, _ = TOWFISH3D.linearize(params, speed)
+    lat = list(dynamics3d.LATERAL)
+    tx = TOWFISH3D.state_scale(params, speed)[lat]
+    values, vectors = np.linalg.eig(a_mat[np.ix_(lat, lat)])
+    modes = []
+    for k in np.argsort(-values.real):
+        lam = complex(values[k])
+        shape = np.abs(vectors[:, k] * tx)
+        modes.append(
+            {
+                "eigenvalue": lam,
+                "damping": -lam.real / abs(lam) if lam != 0 else 0.0,
+                "dominant": TOWFISH3D.state.names[lat[int(np.argmax(shape))]],
+            }
+        )
+    return modes
