@@ -6,7 +6,8 @@ and optional coefficient randomization: :mod:`towfish_env.envs.towfish_v1`) and 
 (TowFish-v1 behind a depressor moving with a seeded sea, on an elastic secondary cable:
 :mod:`towfish_env.envs.towfish_waves_v1`; superseded), ``TowFishWaves-v2`` (the dynamic two-stage tow
 of :mod:`towfish_env.sea.tow`: :mod:`towfish_env.envs.towfish_waves_v2`) and the models of :mod:`towfish_env.models`
-that run on the generic env (``TowFishPitch-v0``, a toy pitch-only model);
+that run on the generic env (``TowFishPitch-v0``, a toy pitch-only model), and ``TowFish3D-v0`` (the 6-DOF fish
+with a rudder and a lateral moving mass: :mod:`towfish_env.envs.towfish3d_v0`);
 ``gym.make("towfish_env:TowFish-v0")`` imports it for you, which is the id to use in spawned
 subprocess workers (they do not import it).
 """
@@ -31,6 +32,8 @@ ENVS = {
         "envs.towfish_waves_v2:TowFishWavesV2VectorEnv",
         {},
     ),
+    # the 6-DOF fish with a rudder and a lateral moving mass (towfish_env.physics.dynamics3d)
+    "TowFish3D-v0": ("envs.towfish3d_v0:TowFish3DEnv", None, {}),
     # the toy pitch-only model on the generic env of towfish_env.models
     "TowFishPitch-v0": ("models.env:ModelEnv", None, {"model": "pitch"}),
 }
