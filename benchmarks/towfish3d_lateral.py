@@ -13,10 +13,11 @@ rudder + lateral mass, and the coupled full-state LQR on all 15 states and 4 inp
 from __future__ import annotations
 
 import argparse
+import math
 
 import numpy as np
 
-from towfish_env.models.towfish3d import TOWFISH3D, lateral_eigen
+from towfish_env.models.towfish3d import TOWFISH3D, coupled_lqr, lateral_eigen, lateral_lqr
 from towfish_env.physics import dynamics3d
 
 SPEEDS = (0.5, 3.0)
@@ -39,49 +40,93 @@ def print_eigen() -> None:
         print(f"\nslowest real part {worst:.4g} /s: {verdict}")
 
 
-def lateral_lqr(speed: float, inputs: tuple[int, ...]) -> np.ndarray:
-    """The independent lateral LQR: u = −K x on the lateral block only, K (4, 15) with zero longitudinal columns."""
-    import control
-
-    params = TOWFISH3D.default_params()
-    a_nd, b_nd = TOWFISH3D.nondimensional_linearization(params, speed)
-    lat = list(dynamics3d.LATERAL)
-    q = np.diag(np.asarray(TOWFISH3D.default_q)[lat])
-    r = np.diag(np.asarray(TOWFISH3D.default_r)[list(inputs)])
-    k_nd, _, _ = control.lqr(a_nd[np.ix_(lat, lat)], b_nd[np.ix_(lat, list(inputs))], q, r)
-    return _to_physical(params, speed, k_nd, lat, inputs)
+DESIGNS = {
+    "rudder (lateral LQR)": ("lateral", (2,)),
+    "rudder + lateral mass (lateral LQR)": ("lateral", (2, 3)),
+    "all four (coupled full-state LQR)": ("coupled", (0, 1, 2, 3)),
+    "passive": ("passive", ()),
+}
+STARTS = {"15° yaw": {"yaw_deg": 15.0}, "10° roll": {"roll_deg": 10.0}}
+T_END = 60.0
 
 
-def coupled_lqr(speed: float, inputs: tuple[int, ...]) -> np.ndarray:
-    """The coupled full-state LQR on all 15 states and ``inputs`` (the longitudinal ones too)."""
-    import control
-
-    params = TOWFISH3D.default_params()
-    a_nd, b_nd = TOWFISH3D.nondimensional_linearization(params, speed)
-    k_nd, _, _ = control.lqr(
-        a_nd,
-        b_nd[:, list(inputs)],
-        np.diag(TOWFISH3D.default_q),
-        np.diag(np.asarray(TOWFISH3D.default_r)[list(inputs)]),
-    )
-    return _to_physical(params, speed, k_nd, list(range(15)), inputs)
+def gain_for(kind: str, speed: float, inputs: tuple[int, ...]) -> np.ndarray:
+    if kind == "lateral":
+        return lateral_lqr(speed, inputs)
+    if kind == "coupled":
+        return coupled_lqr(speed, inputs)
+    return np.zeros((4, 15))
 
 
-def _to_physical(params, speed: float, k_nd: np.ndarray, states: list[int], inputs: tuple[int, ...]) -> np.ndarray:
-    tx = TOWFISH3D.state_scale(params, speed)
-    tu = TOWFISH3D.input_scale(params, speed)
-    gain = np.zeros((4, 15))
-    gain[np.ix_(list(inputs), states)] = k_nd * tx[states][None, :] / tu[list(inputs)][:, None]
-    return gain
+def response(speed: float, gain: np.ndarray, x0: np.ndarray, limited: bool, dt: float = 0.1) -> dict[str, float]:
+    """J (the model's cost, nondimensional), settling of the disturbed angle, peaks; unlimited: RK4 at 10 ms on the
+    free model with u = −K x; limited: the env's step (servos, clipping, stops) with u = −K x every 0.1 s."""
+    params, limits = TOWFISH3D.default_params(), TOWFISH3D.default_limits()
+    if limited:
+        xs, us = [x0], []
+        x, applied = x0.copy(), (0.0, 0.0)
+        high = TOWFISH3D.input_limits(limits)
+        for _ in range(round(T_END / dt)):
+            u = np.clip(-gain @ x, -high, high)
+            x = TOWFISH3D.step(params, limits, speed, x, u, dt=dt, applied=applied)
+            applied = TOWFISH3D.last_applied
+            us.append([applied[0], u[1], applied[1], u[3]])
+            xs.append(x)
+        xs, us = np.array(xs), np.array([*us, us[-1]])
+        step = dt
+    else:
+        step = 0.01
+        xs = dynamics3d.simulate(params, speed, x0, T_END, step, gain)
+        us = -xs @ gain.T
+    tx, tu = TOWFISH3D.state_scale(params, speed), TOWFISH3D.input_scale(params, speed)
+    q, r = np.asarray(TOWFISH3D.default_q), np.asarray(TOWFISH3D.default_r)
+    xt, ut = xs * tx, us * tu
+    stage = 0.5 * (np.sum(q * xt * xt, axis=1) + np.sum(r * ut * ut, axis=1))
+    cost = float(np.sum(0.5 * (stage[1:] + stage[:-1])) * step / TOWFISH3D.time_scale(params, speed))
+    angle = 9 if x0[9] != 0 else 8
+    big = np.nonzero(np.abs(xs[:, angle]) > 0.02 * abs(x0[angle]))[0]
+    settle = (big[-1] + 1) * step if big.size else 0.0
+    return {
+        "J": cost,
+        "settle": settle if settle < T_END else math.inf,
+        "rudder": math.degrees(float(np.max(np.abs(us[:, 2])))),
+        "force": float(np.max(np.abs(us[:, 3]))),
+        "ry": float(np.max(np.abs(xs[:, 13]))),
+        "other": math.degrees(float(np.max(np.abs(xs[:, 8 if angle == 9 else 9])))),
+    }
+
+
+def print_lqr() -> None:
+    print("Lateral LQR responses, 60 s, nonlinear 6-DOF model (J: the model's nondimensional cost, Q = 1000 on")
+    print("depth, pitch, y, roll, heading, R = 100 per fin angle, 1 per rail force; settling: the disturbed")
+    print("angle within 2 % of its start for good)")
+    for limited in (False, True):
+        title = "env limits (±25°, 60°/s servos, 200 N, rail stops; u every 0.1 s)" if limited else "no limits"
+        print(f"\n### {title}\n")
+        head = "| V̄ (m/s) | start | design | J | settling (s) | peak δR (°) | peak u_y (N) | peak r_y (m) |"
+        print(head + " peak other angle (°) |")
+        print("|---:|---|---|---:|---:|---:|---:|---:|---:|")
+        for speed in SPEEDS:
+            for start, angles in STARTS.items():
+                x0 = TOWFISH3D.attitude_state(**angles)
+                for name, (kind, inputs) in DESIGNS.items():
+                    m = response(speed, gain_for(kind, speed, inputs), x0, limited)
+                    print(
+                        f"| {speed:g} | {start} | {name} | {m['J']:.3f} | {m['settle']:.1f} | {m['rudder']:.1f} "
+                        f"| {m['force']:.1f} | {m['ry']:.3f} | {m['other']:.2f} |"
+                    )
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--eigen", action="store_true", help="open-loop lateral-directional modes")
+    parser.add_argument("--lqr", action="store_true", help="the lateral LQR's responses to a yaw and a roll start")
     args = parser.parse_args()
     if args.eigen:
         print_eigen()
-    else:
+    if args.lqr:
+        print_lqr()
+    if not (args.eigen or args.lqr):
         parser.print_help()
 
 

@@ -9,7 +9,7 @@ import pytest
 
 from towfish_env.control.lqr_design import lqr_design
 from towfish_env.models import TOWFISH3D, get_model, model_for_env
-from towfish_env.models.towfish3d import lateral_eigen
+from towfish_env.models.towfish3d import lateral_eigen, lateral_lqr
 from towfish_env.physics import dynamics3d
 from towfish_env.physics.dynamics3d_params import TowFish3DLimits
 
@@ -72,3 +72,28 @@ def test_towed_fish_is_passively_stable_laterally(speed: float) -> None:
     slowest = max(m["eigenvalue"].real for m in modes)
     assert slowest < 0
     assert slowest == pytest.approx({0.5: -0.00845, 3.0: -0.01664}[speed], rel=2e-3)
+
+
+def roll_cost(speed: float, inputs: tuple[int, ...]) -> float:
+    """J of the lateral LQR from a 10° roll start, 60 s on the nonlinear model without limits."""
+    params = TOWFISH3D.default_params()
+    gain = lateral_lqr(speed, inputs)
+    xs = dynamics3d.simulate(params, speed, TOWFISH3D.attitude_state(roll_deg=10.0), 60.0, 0.02, gain)
+    xt = xs * TOWFISH3D.state_scale(params, speed)
+    ut = -(xs @ gain.T) * TOWFISH3D.input_scale(params, speed)
+    stage = 0.5 * (xt**2 @ np.asarray(TOWFISH3D.default_q) + ut**2 @ np.asarray(TOWFISH3D.default_r))
+    return float(np.sum(0.5 * (stage[1:] + stage[:-1])) * 0.02 / TOWFISH3D.time_scale(params, speed))
+
+
+def test_the_rudder_has_no_roll_authority_the_lateral_mass_has() -> None:
+    """Upper and lower rudder fins cancel in roll: at trim δR moves no roll acceleration, u_y does."""
+    _, b_mat = TOWFISH3D.linearize(TOWFISH3D.default_params(), 1.0)
+    assert abs(b_mat[11, 2]) < 1e-12 * np.max(np.abs(b_mat[:, 2]))
+    assert abs(b_mat[11, 3]) > 1e-3
+
+
+@pytest.mark.parametrize("speed, most", [(0.5, 0.3), (3.0, 0.05)])
+def test_lateral_mass_cuts_the_roll_cost(speed: float, most: float) -> None:
+    """docs/towfish3d.md: from a 10° roll start the lateral LQR with the mass costs < 30 % (0.5 m/s) and < 5 % (3 m/s)
+    of the rudder-only LQR (which is the passive fish: the rudder cannot roll it)."""
+    assert roll_cost(speed, (2, 3)) < most * roll_cost(speed, (2,))

@@ -24,7 +24,7 @@ from towfish_env.models.base import Layout, Model, ObsState, register_model
 from towfish_env.physics import dynamics3d
 from towfish_env.physics.parameters import PAPER_Q, PAPER_R, SPEED_HALF, SPEED_MID, SPEED_RANGE
 
-__all__ = ["TOWFISH3D", "TowFish3DModel", "lateral_eigen"]
+__all__ = ["TOWFISH3D", "TowFish3DModel", "coupled_lqr", "lateral_eigen", "lateral_lqr"]
 
 _LENGTH = ("b3", "rx", "y", "ry")
 _RATE = ("q", "p", "r")
@@ -182,3 +182,39 @@ def lateral_eigen(params: dynamics3d.TowFish3DParams | None = None, speed: float
             }
         )
     return modes
+
+
+def lateral_lqr(speed: float, inputs: tuple[int, ...] = (2, 3), params: Any = None) -> np.ndarray:
+    """The independent lateral LQR: u = −K x on the lateral block only, K (4, 15) with zero longitudinal columns."""
+    import control
+
+    params = TOWFISH3D.default_params() if params is None else params
+    a_nd, b_nd = TOWFISH3D.nondimensional_linearization(params, speed)
+    lat = list(dynamics3d.LATERAL)
+    q = np.diag(np.asarray(TOWFISH3D.default_q)[lat])
+    r = np.diag(np.asarray(TOWFISH3D.default_r)[list(inputs)])
+    k_nd, _, _ = control.lqr(a_nd[np.ix_(lat, lat)], b_nd[np.ix_(lat, list(inputs))], q, r)
+    return _to_physical(params, speed, k_nd, lat, inputs)
+
+
+def coupled_lqr(speed: float, inputs: tuple[int, ...] = (0, 1, 2, 3), params: Any = None) -> np.ndarray:
+    """The coupled full-state LQR on all 15 states and ``inputs`` (the longitudinal ones too)."""
+    import control
+
+    params = TOWFISH3D.default_params() if params is None else params
+    a_nd, b_nd = TOWFISH3D.nondimensional_linearization(params, speed)
+    k_nd, _, _ = control.lqr(
+        a_nd,
+        b_nd[:, list(inputs)],
+        np.diag(TOWFISH3D.default_q),
+        np.diag(np.asarray(TOWFISH3D.default_r)[list(inputs)]),
+    )
+    return _to_physical(params, speed, k_nd, list(range(15)), inputs)
+
+
+def _to_physical(params, speed: float, k_nd: np.ndarray, states: list[int], inputs: tuple[int, ...]) -> np.ndarray:
+    tx = TOWFISH3D.state_scale(params, speed)
+    tu = TOWFISH3D.input_scale(params, speed)
+    gain = np.zeros((4, 15))
+    gain[np.ix_(list(inputs), states)] = k_nd * tx[states][None, :] / tu[list(inputs)][:, None]
+    return gain
