@@ -2,6 +2,7 @@
 
     python benchmarks/towfish3d_lateral.py --eigen   # modes at 0.5 and 3 m/s, passive stability finding
     python benchmarks/towfish3d_lateral.py --lqr     # 15° yaw and 10° roll starts, with and without the lateral mass
+    python benchmarks/towfish3d_lateral.py --slew    # the clipped 3 m/s yaw loop: angle limit vs slew-rate limit
 
 Both print markdown tables (the numbers of docs/towfish3d.md). The LQR part designs, with python-control on the
 nondimensional lateral block (``control.lqr``), an independent lateral regulator for the rudder alone and for
@@ -117,16 +118,38 @@ def print_lqr() -> None:
                     )
 
 
+def print_slew() -> None:
+    """Which limit makes the clipped rudder-only yaw LQR cycle at 3 m/s: the heading amplitude over the last 10 s."""
+    from towfish_env.physics.dynamics3d_params import TowFish3DLimits
+
+    params = TOWFISH3D.default_params()
+    gain = lateral_lqr(3.0, (2,))
+    print("| rudder limit (°) | rudder slew limit (°/s) | heading amplitude, last 10 s of 60 (°) |\n|---:|---:|---:|")
+    for max_deg, rate in ((25.0, 60.0), (25.0, 1e4), (89.0, 60.0), (89.0, 1e4)):
+        limits = TowFish3DLimits(rudder_max_deg=max_deg, rudder_rate_deg_s=rate)
+        high = TOWFISH3D.input_limits(limits)
+        x, applied, tail = TOWFISH3D.attitude_state(yaw_deg=15.0), (0.0, 0.0), []
+        for k in range(600):
+            x = TOWFISH3D.step(params, limits, 3.0, x, np.clip(-gain @ x, -high, high), applied=applied)
+            applied = TOWFISH3D.last_applied
+            if k >= 500:
+                tail.append(abs(x[9]))
+        print(f"| {max_deg:g} | {rate:g} | {math.degrees(max(tail)):.3g} |")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--eigen", action="store_true", help="open-loop lateral-directional modes")
     parser.add_argument("--lqr", action="store_true", help="the lateral LQR's responses to a yaw and a roll start")
+    parser.add_argument("--slew", action="store_true", help="the 3 m/s yaw limit cycle: angle vs slew-rate limit")
     args = parser.parse_args()
     if args.eigen:
         print_eigen()
     if args.lqr:
         print_lqr()
-    if not (args.eigen or args.lqr):
+    if args.slew:
+        print_slew()
+    if not (args.eigen or args.lqr or args.slew):
         parser.print_help()
 
 
