@@ -3,6 +3,7 @@
     python benchmarks/towfish3d_lateral.py --eigen   # modes at 0.5 and 3 m/s, passive stability finding
     python benchmarks/towfish3d_lateral.py --lqr     # 15° yaw and 10° roll starts, with and without the lateral mass
     python benchmarks/towfish3d_lateral.py --slew    # the clipped 3 m/s yaw loop: angle limit vs slew-rate limit
+    python benchmarks/towfish3d_lateral.py --step-time  # µs per single-env step, TowFish3D-v0 vs TowFish-v1
 
 Both print markdown tables (the numbers of docs/towfish3d.md). The LQR part designs, with python-control on the
 nondimensional lateral block (``control.lqr``), an independent lateral regulator for the rudder alone and for
@@ -137,11 +138,39 @@ def print_slew() -> None:
         print(f"| {max_deg:g} | {rate:g} | {math.degrees(max(tail)):.3g} |")
 
 
+def print_step_time(rounds: int = 5, steps: int = 200) -> None:
+    """µs per env step of TowFish3D-v0 and TowFish-v1 (single envs, zero action), interleaved rounds, median."""
+    import os
+    import time
+
+    import gymnasium as gym
+
+    import towfish_env  # noqa: F401  (registers the envs)
+
+    envs = {name: gym.make(name, speed=1.0).unwrapped for name in ("TowFish3D-v0", "TowFish-v1")}
+    times: dict[str, list[float]] = {name: [] for name in envs}
+    for env in envs.values():
+        env.reset(seed=0)
+        env.step(np.zeros(env.action_space.shape))  # compile / build once
+    for _ in range(rounds):
+        for name, env in envs.items():
+            env.reset(seed=0)
+            action = np.zeros(env.action_space.shape)
+            start = time.perf_counter()
+            for _ in range(steps):
+                env.step(action)
+            times[name].append((time.perf_counter() - start) / steps * 1e6)
+    print(f"load average {os.getloadavg()[0]:.2f}; {rounds} interleaved rounds of {steps} steps, median")
+    for name, t in times.items():
+        print(f"{name}: {np.median(t):.0f} µs per step (rounds: {', '.join(f'{v:.0f}' for v in t)})")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--eigen", action="store_true", help="open-loop lateral-directional modes")
     parser.add_argument("--lqr", action="store_true", help="the lateral LQR's responses to a yaw and a roll start")
     parser.add_argument("--slew", action="store_true", help="the 3 m/s yaw limit cycle: angle vs slew-rate limit")
+    parser.add_argument("--step-time", action="store_true", help="µs per single-env step vs TowFish-v1")
     args = parser.parse_args()
     if args.eigen:
         print_eigen()
@@ -149,7 +178,9 @@ def main() -> None:
         print_lqr()
     if args.slew:
         print_slew()
-    if not (args.eigen or args.lqr or args.slew):
+    if args.step_time:
+        print_step_time()
+    if not (args.eigen or args.lqr or args.slew or args.step_time):
         parser.print_help()
 
 

@@ -458,27 +458,50 @@ def _ramp(delta0: float, cmd: float, rate: float, t: float) -> float:
     return delta0 + (limit if move > limit else -limit if move < -limit else move)
 
 
-def _rail_impacts(params: TowFish3DParams, x: np.ndarray, rail_max: tuple[float, float]) -> tuple[bool, bool]:
-    """Put a mass past a stop back on it with a plastic impact keeping P and Π; returns (hit x, hit y)."""
-    hits = []
-    for pos_i, vel_i, nu_i, limit in ((5, 6, 6, rail_max[0]), (13, 14, 7, rail_max[1])):
-        if -limit < x[pos_i] < limit:
-            hits.append(False)
-            continue
-        hits.append(True)
-        if abs(x[pos_i]) == limit and x[vel_i] == 0.0:
-            continue
-        mass = mass_matrix(params, x[5], x[13])
-        nu = x[list(_NU)]
-        x[pos_i] = math.copysign(limit, x[pos_i])
-        minv = np.linalg.inv(mass_matrix(params, x[5], x[13]))
-        mom = mass @ nu  # momenta kept through the relocation and the impact
-        nu_new = minv @ mom
-        impulse = -nu_new[nu_i] / minv[nu_i, nu_i]
-        nu_new = nu_new + impulse * minv[:, nu_i]
-        nu_new[nu_i] = 0.0
-        x[list(_NU)] = nu_new
-    return hits[0], hits[1]
+@functools.lru_cache(maxsize=32)
+def _period(params: TowFish3DParams, n_substeps: int) -> Any:
+    """One control period as one CasADi function (one call per env step): servo ramps, ``n_substeps`` RK4 sub-steps,
+    after each the rail stops: a mass past a stop is put back on it and stopped by a perfectly plastic impact that
+    keeps the momenta M(r) ν (body and the other rail); a mass resting on a stop is held by the constraint force in
+    the sub-step. (x, applied (2), cmd (2), forces (2), rates (2), speed, fbar, current, rail_max (2), dt) ->
+    (x, hits (2))."""
+    import casadi as ca
+
+    fns = _functions(params)
+    substep, mass_fn = fns["substep"], fns["mass"]
+    x = ca.SX.sym("x", N_STATE)
+    applied, cmd, forces, rates, rail = (ca.SX.sym(n, 2) for n in ("applied", "cmd", "forces", "rates", "rail_max"))
+    vbar, fbar, current, dt = ca.SX.sym("speed"), ca.SX.sym("fbar"), ca.SX.sym("current"), ca.SX.sym("dt")
+    h = dt / n_substeps
+
+    def ramp(i, t):
+        limit = rates[i] * t
+        return applied[i] + ca.fmin(ca.fmax(cmd[i] - applied[i], -limit), limit)
+
+    xs = x
+    hits = [ca.SX(0), ca.SX(0)]
+    for j in range(n_substeps):
+        t0 = j * h
+        ang = ca.vertcat(*(ca.horzcat(ramp(i, t0), ramp(i, t0 + 0.5 * h), ramp(i, t0 + h)) for i in range(2)))
+        xs = substep(xs, ang, forces, vbar, fbar, current, rail, h)
+        for pos_i, nu_i, k in ((5, 6, 0), (13, 7, 1)):
+            past = ca.fabs(xs[pos_i]) >= rail[k]
+            nu = ca.vertcat(*(xs[i] for i in _NU))
+            mom = ca.mtimes(mass_fn(ca.vertcat(xs[5], xs[13])), nu)
+            elems = [xs[i] for i in range(N_STATE)]
+            elems[pos_i] = ca.sign(xs[pos_i]) * rail[k]
+            mass_new = mass_fn(ca.vertcat(elems[5], elems[13]))
+            nu_new = ca.solve(mass_new, mom)
+            column = ca.solve(mass_new, ca.SX.eye(8)[:, nu_i])
+            nu_new = nu_new - nu_new[nu_i] / column[nu_i] * column
+            for m, i in enumerate(_NU):
+                elems[i] = nu_new[m]
+            elems[_NU[nu_i]] = 0.0
+            xs = ca.if_else(past, ca.vertcat(*elems), xs)
+            hits[k] = ca.logic_or(hits[k], past)
+    return ca.Function(
+        "period3d", [x, applied, cmd, forces, rates, vbar, fbar, current, rail, dt], [xs, ca.vertcat(*hits)]
+    )
 
 
 def step(
@@ -497,23 +520,15 @@ def step(
 
     ``u`` is already limited (angles and forces within their limits). Returns the state, the applied
     (δS, δR) at the end and whether each rail touched a stop."""
-    fn = _functions(params)["substep"]
     lon = limits.longitudinal
     rates = (math.radians(lon.fin_rate_deg_s), math.radians(limits.rudder_rate_deg_s))
     rail = (float(lon.rail_max), float(limits.lateral_rail_max))
-    fbar = params.tow_force(speed)
     cmd = (float(u[0]), float(u[2]))
-    forces = [float(u[1]), float(u[3])]
-    x = _vector("x", x, N_STATE).copy()
-    h = dt / n_substeps
-    hit = [False, False]
-    for j in range(n_substeps):
-        t0 = j * h
-        angles = np.array(
-            [[_ramp(applied[i], cmd[i], rates[i], t0 + s * h) for s in (0.0, 0.5, 1.0)] for i in range(2)]
-        )
-        x = np.asarray(fn(x, angles, forces, speed, fbar, current, np.array(rail), h), dtype=float).reshape(-1)
-        hx, hy = _rail_impacts(params, x, rail)
-        hit = [hit[0] or hx, hit[1] or hy]
+    forces = (float(u[1]), float(u[3]))
+    x_out, hits = _period(params, int(n_substeps))(
+        _vector("x", x, N_STATE), applied, cmd, forces, rates, speed, params.tow_force(speed), current, rail, dt
+    )
+    x = np.asarray(x_out, dtype=float).reshape(-1)
+    hit = [bool(v) for v in np.asarray(hits).reshape(-1)]
     end = (_ramp(applied[0], cmd[0], rates[0], dt), _ramp(applied[1], cmd[1], rates[1], dt))
     return x, end, (hit[0], hit[1])
