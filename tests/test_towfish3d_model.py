@@ -97,3 +97,16 @@ def test_lateral_mass_cuts_the_roll_cost(speed: float, most: float) -> None:
     """docs/towfish3d.md: from a 10° roll start the lateral LQR with the mass costs < 30 % (0.5 m/s) and < 5 % (3 m/s)
     of the rudder-only LQR (which is the passive fish: the rudder cannot roll it)."""
     assert roll_cost(speed, (2, 3)) < most * roll_cost(speed, (2,))
+
+
+@pytest.mark.slow
+def test_generic_mpc_runs_on_the_6dof_model() -> None:
+    """The generic MPC through casadi_rhs alone (no hand-copied model): a 15° starboard heading error gets full
+    port rudder (δR < 0 turns the nose to port). ~30 s to build the NLP."""
+    from towfish_env.control.model_mpc import ModelMPCPolicy
+
+    params, limits = TOWFISH3D.default_params(), TOWFISH3D.default_limits()
+    obs = TOWFISH3D.encode_obs(params, limits, 1.0, TOWFISH3D.attitude_state(yaw_deg=15.0), np.zeros(4))
+    action, _ = ModelMPCPolicy(TOWFISH3D, actuators="lateral", horizon=10).predict(obs)
+    assert np.all(np.isfinite(action)) and action.shape == (2,)
+    assert action[0] < -0.9
