@@ -99,3 +99,26 @@ def test_no_nan_leaves_the_env_from_a_wild_state() -> None:
         if terminated:
             break
     assert terminated
+
+
+def test_lateral_lqr_in_the_env_beats_the_passive_fish() -> None:
+    """The lateral LQR (rudder + lateral mass) closing the loop through the env's observation: the env's own
+    return is higher than the passive fish's from the same seeded 10° roll and 15° yaw start and kicks."""
+    from towfish_env.models.towfish3d import TOWFISH3D, lateral_lqr
+
+    env = TowFish3DEnv(speed=0.5, actuators="lateral")
+    gain = lateral_lqr(0.5, (2, 3))
+    returns = []
+    for control in (True, False):
+        obs, _ = env.reset(seed=7, options={"initial_yaw_deg": 15.0, "initial_roll_deg": 10.0})
+        total = 0.0
+        for _ in range(100):
+            x = TOWFISH3D.decode_obs(env.params, env.limits, obs).x[0]
+            u = -gain @ x if control else np.zeros(4)
+            obs, reward, terminated, _, _ = env.step(np.clip(u[[2, 3]] / env._scale, -1, 1))
+            total += reward
+            assert not terminated
+        returns.append(total)
+    assert (
+        returns[0] > 0.3 * returns[1]
+    )  # rewards are negative: the LQR costs < 30 % of the passive fish (measured 17 %)

@@ -61,9 +61,17 @@ Cross-current
     accelerating stream without a relative-velocity jump, so a current step only moves the depressor's
     track relative to the water. The depressor itself is held on the track.
 
-Coefficients: every one comes from :class:`~towfish_env.physics.dynamics3d_params.TowFish3DParams`, the
-longitudinal ones from its ``longitudinal`` TowFishParams (TowFish-v1's, sources in that class and in
-docs/model.md); the table with units and sources is docs/towfish3d.md.
+Coefficients (all from :class:`~towfish_env.physics.dynamics3d_params.TowFish3DParams`; values in docs/towfish3d.md)
+    * from its ``longitudinal`` TowFishParams (TowFish-v1's; sources in that class and docs/model.md): l (m), d (m),
+      ρ (kg/m³), g (m/s²), m = ρ·volume and m̄ (kg), γ (m), k (N/m), b (N·s/m), L (m); Lamb's added mass X, Z (kg)
+      and M (kg·m²) (Lamb §373); hull S = πd²/4 (m²), C_D0 (Hoerner 1965), C_Lα (1/rad, Hoerner 1985 / Prestero
+      2001), ε (-); stern planes S_t (m²), C_Lα (1/rad, Helmbold), ε = 1/(π e AR), C_D0 (NACA 0012, Abbott & von
+      Doenhoff), Z_f (kg, strip theory, Newman 1977 table 4.1);
+    * its own: the hull's inertias (2/5) b² (m − m̄) and (a² + b²)/5 (m − m̄) (kg·m², uniform spheroid), Y = Z and
+      N = M, K = 0 (body of revolution); the rudder's S_r (m²), C_Lα, ε, C_D0 (the planes' sources), Y_f (kg, the
+      same strip theory); the fins' roll added inertia (Z_f s_p² + Y_f s_r²)/3 (kg·m², strips about the axis); the
+      spanwise centres of pressure y_cp, z_cp (m, half span: a constant-chord fin's centroid); k_y (N/m), b_y
+      (N·s/m) (the paper's rail).
 
 Rail stops: resting on a stop and pushed outward, the constraint force holding the mass there is solved
 (both rails at once if both are on stops; activity from the unconstrained acceleration); a mass past a stop
