@@ -232,3 +232,25 @@ def test_lowgain_policy_batches_over_speeds():
     assert actions.shape == (3, 2) and np.all(np.abs(actions) <= 1)
     for i in range(3):
         np.testing.assert_allclose(actions[i], pol.predict(obs[i])[0], rtol=1e-6)
+
+
+def test_remembered_gains_and_scales_are_the_computed_ones_bit_for_bit():
+    """The one-call memo of the gain schedule and of the model's speed scales returns what a fresh
+    computation does, for repeated, alternating and batched speeds, and copies (a caller's write
+    does not reach the next call)."""
+    from towfish_env.control.lqr_schedule import GainSchedule
+
+    sched, fresh = GainSchedule(actuators="both"), GainSchedule(actuators="both")
+    for v in (3.0, 3.0, 0.5, 3.0, np.array([0.5, 3.0, 1.2]), np.array([0.5, 3.0, 1.2]), 1.2):
+        got = sched(v)
+        fresh._memo = None
+        want = fresh(v)
+        assert got.shape == want.shape and np.array_equal(got, want)
+        got[...] = np.nan  # a caller scribbling on its copy
+    assert np.all(np.isfinite(sched(1.2)))
+    model = sched.model
+    tx, tu = model.scales_over_speeds(sched.params, np.array([0.5, 3.0]))
+    tx[...] = 0.0
+    tx2, tu2 = model.scales_over_speeds(sched.params, np.array([0.5, 3.0]))
+    assert np.array_equal(tx2[1], model.state_scale(sched.params, 3.0))
+    assert np.array_equal(tu2[0], model.input_scale(sched.params, 0.5))
