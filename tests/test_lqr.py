@@ -249,7 +249,7 @@ def test_remembered_gains_and_scales_are_the_computed_ones_bit_for_bit():
         got[...] = np.nan  # a caller scribbling on its copy
     assert np.all(np.isfinite(sched(1.2)))
     model = sched.model
-    tx, tu = model.scales_over_speeds(sched.params, np.array([0.5, 3.0]))
+    tx, _tu = model.scales_over_speeds(sched.params, np.array([0.5, 3.0]))
     tx[...] = 0.0
     tx2, tu2 = model.scales_over_speeds(sched.params, np.array([0.5, 3.0]))
     assert np.array_equal(tx2[1], model.state_scale(sched.params, 3.0))
