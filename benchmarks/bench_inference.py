@@ -27,11 +27,12 @@ RESULTS = Path(__file__).resolve().parent / "results"
 
 
 def numpy_actor(policy):
-    """The deterministic action of a PPO ``TrainedPolicy`` (not residual) as numpy matmuls, or None."""
+    """The deterministic action of a PPO ``TrainedPolicy`` as numpy matmuls (a residual one: its
+    LQR's ``predict`` plus the scaled network, clipped), or None."""
     import torch.nn as nn
 
     model = policy.model
-    if policy.algo != "ppo" or policy.base is not None:
+    if policy.algo != "ppo":
         return None
     layers = []
     for module in model.policy.mlp_extractor.policy_net:
@@ -46,7 +47,7 @@ def numpy_actor(policy):
         return None
     mean, std, clip = policy._mean, policy._std, policy._clip
 
-    def act(obs: np.ndarray) -> np.ndarray:
+    def net(obs: np.ndarray) -> np.ndarray:
         x = np.asarray(obs, dtype=np.float64)
         if mean is not None:
             x = np.clip((x - mean) / std, -clip, clip)
@@ -54,7 +55,14 @@ def numpy_actor(policy):
             x = a @ x + b if kind == "linear" else acts[a](x)
         return np.clip(w_out @ x + b_out, -1.0, 1.0)
 
-    return act
+    if policy.base is None:
+        return net
+    base, scale = policy.base, float(policy.residual_scale)
+
+    def residual(obs: np.ndarray) -> np.ndarray:
+        return np.clip(base.predict(obs)[0] + scale * net(obs), -1.0, 1.0)
+
+    return residual
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -95,7 +103,7 @@ def main(argv: list[str] | None = None) -> int:
             raise RuntimeError(f"the numpy network differs from SB3's by {gap:.2g}")
     runners = {"network (SB3 predict)": lambda o: learned.predict(o), "LQR": lambda o: lqr.predict(o)}
     if fast is not None:
-        runners["network (numpy)"] = fast
+        runners["network (numpy)" if learned.base is None else "LQR + network (numpy)"] = fast
     runners["MPC"] = lambda o: mpc.predict(o)
     times: dict[str, list[float]] = {k: [] for k in runners}
     for _ in range(args.repeats):
