@@ -90,3 +90,38 @@ def test_casadi_control_period_equals_step_batch(limits):
             assert d_next[0] == pytest.approx(deltas[0], abs=1e-15)
             assert c[0] == pytest.approx(cost[0], rel=1e-12)
             assert r1[-1] == pytest.approx(states[0, 5], abs=1e-14)
+
+
+@pytest.mark.parametrize("servo_tau", [0.0, 0.1], ids=["ramp", "servo_lag"])
+def test_casadi_control_period_equals_step_batch_v1(servo_tau):
+    """TowFish-v1's closed-form fin servo (the sub-step split where the rate limit stops binding),
+    fin added mass, nose-aft cable and the kick's angular impulse, as the compiled kernel."""
+    from towfish_env.envs.towfish_v1 import v1_limits, v1_params
+
+    params, limits = v1_params(), v1_limits(fin_servo_tau=servo_tau)
+    rng = np.random.default_rng(4)
+    for speed in (0.5, 2.0):
+        steps = {mode: casadi_model.step_function(params, limits, speed, fin_mode=mode) for mode in ("exact", "smooth")}
+        scale = dynamics.state_scale(params, speed)
+        p = dynamics.pack_parameters(params, limits)
+        for _ in range(20):
+            x = random_state(rng) * 0.5
+            delta, cmd = rng.uniform(-0.43, 0.43, 2)
+            force, jump = rng.uniform(-200, 200), rng.normal(0, 0.2)
+            states = x[None].copy()
+            dynamics.apply_kick(states[0], jump, p)
+            deltas, cost, hits = np.array([delta]), np.zeros(1), np.zeros(1)
+            dynamics.step_batch(
+                states, deltas, np.array([speed]), np.array([params.tow_force(speed)]), np.array([cmd]),
+                np.array([force]), p, params.mass, 0.1, 5, np.array(PAPER_Q), np.array(PAPER_R), cost, hits,
+            )  # fmt: skip
+            assert hits[0] == 0.0
+            xs_next, d_next, c, r1 = (np.array(v).ravel() for v in steps["exact"](x * scale, delta, cmd, force, jump))
+            np.testing.assert_allclose(xs_next / scale, states[0], rtol=1e-11, atol=1e-13)
+            assert d_next[0] == pytest.approx(deltas[0], abs=1e-14)
+            assert c[0] == pytest.approx(cost[0], rel=1e-11)
+            assert r1[-1] == pytest.approx(states[0, 5], abs=1e-13)
+            # the rounded clip stays within its corner radius of the env's servo
+            _, d_s, c_s, _ = (np.array(v).ravel() for v in steps["smooth"](x * scale, delta, cmd, force, jump))
+            assert abs(d_s[0] - deltas[0]) <= casadi_model.SMOOTHING * np.radians(60.0) * 0.02
+            assert c_s[0] == pytest.approx(cost[0], rel=5e-3)

@@ -66,3 +66,17 @@ def test_infeasible_initial_state_names_episode_and_constraint():
     )
     with pytest.raises(optimum.InfeasibleEpisodeError, match=r"on-stop.*'rail'"):
         optimum.solve_episode(ep)
+
+
+def test_j_star_replays_on_towfish_v1():
+    """TowFish-v1's servo is integrated in closed form (and its kicks are angular impulses): the NLP
+    must model that period, or replaying its optimum misses its objective (2.777 vs 2.641 on the
+    100-step version of this episode when the transcription used v0's per-sub-step servo)."""
+    ep = optimum.Episode(
+        speed=3.0, env_kwargs={"kick_rate": 1.0}, reset_options={"initial_pitch_deg": 5.0}, seed=50000,
+        max_steps=40, env_id="TowFish-v1",
+    )  # fmt: skip
+    assert np.count_nonzero(optimum.episode_data(ep).jumps) >= 1
+    res = optimum.solve_episode(ep, warm=("lowgain",))  # raises if the replay misses the NLP by > REPLAY_RTOL
+    assert res.j_star == pytest.approx(res.j_nlp, rel=optimum.REPLAY_RTOL)
+    assert res.j_relax is not None and res.j_relax <= res.j_star

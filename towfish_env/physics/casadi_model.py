@@ -34,6 +34,8 @@ from towfish_env.physics.parameters import ActuatorLimits, TowFishParams
 
 FIN_MODES = ("exact", "smooth", "free")
 SMOOTHING = 0.05
+N_TARGET = dynamics.N_STATE + 2
+"""Entries of an offset-free step's ``target``: x̃_s (7), δ_s (rad), u_s (N)."""
 """Corner radius of the ``"smooth"`` rate clip, as a fraction of the largest move per sub-step."""
 
 _CASADI_NP = types.SimpleNamespace(
@@ -77,7 +79,9 @@ def _rhs_off_stops(x, vbar, fbar, delta_s, u_mbar, p, out, rail_constraint):
     _rhs_symbolic(x, vbar, fbar, delta_s, u_mbar, p, out, False)
 
 
-_rk4_symbolic = _rebind(dynamics._rk4_substep, _rk4_substep_fin=_rebind(dynamics._rk4_substep_fin, _rhs=_rhs_off_stops))
+_apply_kick_symbolic = _rebind(dynamics.apply_kick)
+_rk4_fin_symbolic = _rebind(dynamics._rk4_substep_fin, _rhs=_rhs_off_stops)
+_rk4_symbolic = _rebind(dynamics._rk4_substep, _rk4_substep_fin=_rk4_fin_symbolic)
 
 
 def _servo_move(delta, delta_cmd, p, dt):
@@ -163,13 +167,10 @@ def control_period(
     if fin_mode not in FIN_MODES:
         raise ValueError(f"fin_mode={fin_mode!r} is not allowed; choose one of {FIN_MODES}")
     if p[dynamics.P_FIN_EXACT] != 0.0:
-        # TowFish-v1's closed-form fin servo splits a sub-step at a state-dependent instant.
-        if fin_mode == "exact":
-            raise ValueError(
-                "fin_mode='exact' has no symbolic form of ActuatorLimits(fin_rate_exact=True) "
-                "(TowFish-v1); use fin_mode='free' with the rate limit as a constraint"
-            )
-        p = [*p[: dynamics.P_FIN_EXACT], 0.0, *p[dynamics.P_FIN_EXACT + 1 :]]
+        return _control_period_fin_exact(
+            x, delta, delta_cmd, u_mbar, speed, tow_force, p, mass, dt, n_substeps, q_diag, r_diag, fin_mode,
+            free_fins, trace,
+        )  # fmt: skip
     rail_points: list = []
 
     def record_rail(xs, _p):
@@ -213,6 +214,91 @@ def control_period(
     return states[0], deltas[0], cost[0], rail_points
 
 
+def _fin_exact_symbolic(delta0, err, p, t, t_switch, fin_mode: str, eps: float):
+    """``dynamics.fin_exact`` on symbols: the applied fin angle ``t`` s into the period.
+
+    ``"exact"``: the ramp at the rate limit until ``t_switch``, then the lag (or the command), as
+    ``if_else``. ``"smooth"`` with no lag: δ0 + clip(err, ±R t) with the clip's corners rounded by
+    ``eps`` (rad), the same rounding as :func:`_fin_update_smooth`; with a lag, as ``"exact"``.
+    """
+    rate, tau = p[dynamics.P_FIN_RATE], p[dynamics.P_FIN_TAU]
+    if not math.isfinite(rate):
+        return delta0 + err if tau <= 0.0 else delta0 + err - err * ca.exp(-t / tau)
+    if fin_mode == "smooth" and tau <= 0.0:
+        bound = rate * t
+        return delta0 + 0.5 * (ca.sqrt((err + bound) ** 2 + eps**2) - ca.sqrt((err - bound) ** 2 + eps**2))
+    sign = ca.sign(err) + (err == 0)  # fin_exact's sign: +1 at err = 0
+    if tau > 0.0:
+        left = ca.if_else(t_switch > 0.0, err - sign * rate * t_switch, err)
+        after = delta0 + err - left * ca.exp(-(t - t_switch) / tau)
+    else:
+        after = delta0 + err
+    return ca.if_else(t < t_switch, delta0 + sign * rate * t, after)
+
+
+def _control_period_fin_exact(
+    x, delta0, delta_cmd, u_mbar, speed, tow_force, p, mass, dt, n_substeps, q_diag, r_diag, fin_mode, free_fins, trace
+):
+    """:func:`control_period` with ``fin_rate_exact`` (TowFish-v1): ``dynamics.control_period``'s loop.
+
+    The env integrates the servo in closed form and splits the sub-step that holds the instant
+    t_s where the rate limit stops binding (``dynamics.fin_switch_time``). A symbolic t_s cannot
+    choose which sub-step to split, so every sub-step [t_j, t_j+1] is integrated as two RK4
+    pieces split at clamp(t_s, t_j, t_j+1): one of them has length 0 (the identity, weight 0 in
+    the trapezoidal cost) except in the sub-step that holds t_s, which the env splits there too.
+    ``"exact"`` is therefore the env's period to round-off; ``"smooth"`` rounds the clip's
+    corners (t_s from a rounded |err|); ``"free"``: ``free_fins[j]`` is the applied angle at the
+    end of sub-step j and the path between is linear (RK4 stages at its start, middle and end),
+    unsplit: the rate limit's corner inside a sub-step is what this relaxation leaves out.
+    """
+    rate, tau = p[dynamics.P_FIN_RATE], p[dynamics.P_FIN_TAU]
+    length = p[dynamics.P_L]
+    h = dt / n_substeps
+    force_scale = mass * speed * speed / length
+    xs = [x[i] for i in range(dynamics.N_STATE)]
+    err = delta_cmd - delta0
+    eps = SMOOTHING * rate * h if math.isfinite(rate) else 0.0
+    if not math.isfinite(rate):
+        t_switch = 0.0
+    elif fin_mode == "smooth":
+        t_switch = ca.fmax((ca.sqrt(err**2 + eps**2) - rate * tau) / rate, 0.0)
+    else:
+        t_switch = ca.fmax((ca.fabs(err) - rate * tau) / rate, 0.0)
+    if fin_mode == "free":
+        if free_fins is None or len(free_fins) != n_substeps:
+            raise ValueError(f"fin_mode='free' needs free_fins with n_substeps={n_substeps} entries")
+
+    def fin_at(t):
+        return _fin_exact_symbolic(delta0, err, p, t, t_switch, fin_mode, eps)
+
+    k = [[0.0] * dynamics.N_STATE for _ in range(5)]
+    delta = delta0 if fin_mode == "free" else fin_at(0.0)
+    cost_prev = dynamics._stage_cost(xs, delta, u_mbar, speed, length, force_scale, q_diag, r_diag)
+    if trace is not None:
+        trace.append((list(xs), delta))
+    integral = 0.0
+    rail_points: list = []
+    for j in range(n_substeps):
+        t_a, t_end = j * h, (j + 1) * h
+        if fin_mode == "free":
+            pieces = [(t_a, t_end, delta, 0.5 * (delta + free_fins[j]), free_fins[j])]
+        else:
+            t_b = ca.fmin(ca.fmax(t_switch, t_a), t_end) if math.isfinite(rate) else t_a
+            pieces = [
+                (lo, hi, fin_at(lo), fin_at(0.5 * (lo + hi)), fin_at(hi)) for lo, hi in ((t_a, t_b), (t_b, t_end))
+            ]
+        for lo, hi, d_a, d_m, d_b in pieces:
+            _rk4_fin_symbolic(xs, speed, tow_force, d_a, d_m, d_b, u_mbar, list(p), hi - lo, *k)
+            delta = d_b
+            cost = dynamics._stage_cost(xs, delta, u_mbar, speed, length, force_scale, q_diag, r_diag)
+            integral = integral + 0.5 * (hi - lo) * (cost_prev + cost)
+            cost_prev = cost
+        if trace is not None:  # the sub-step ends: a Gauss-Newton residual of the split cost, not its exact root
+            trace.append((list(xs), delta))
+        rail_points.append(xs[5])
+    return xs, delta, integral * speed / length, rail_points
+
+
 def step_function(
     params: TowFishParams,
     limits: ActuatorLimits,
@@ -223,6 +309,7 @@ def step_function(
     r_diag: Sequence[float] | None = None,
     fin_mode: str = "exact",
     residuals: bool = False,
+    offset_free: bool = False,
 ) -> ca.Function:
     """CasADi Function of one env control period on the observation's nondimensional state.
 
@@ -232,6 +319,14 @@ def step_function(
     the pitch-rate kick ΔΩ2 (rad/s) the env adds before the period. ``r1`` (m) at the sub-step
     ends, where the env tests the rail stops. ``residuals=True`` adds an output ``res`` with
     cost = ½‖res‖²: the period's cost as a sum of squares, for a Gauss-Newton Hessian.
+
+    ``offset_free=True`` (the offset-free MPC, :mod:`towfish_env.control.mpc`) adds two inputs
+    after ``jump``: ``dist`` = (M_d N·m, Z_d N), a constant pitching moment on the hull
+    (+ nose down, the sign of a forward CG offset's −W_h x_g) and a net weight at the centre of
+    buoyancy, entering through the kernel's own asymmetry terms (``P_HULL_MOMENT_X`` −= M_d,
+    ``P_NET_WEIGHT`` += Z_d); and ``target`` = (x̃_s[7], δ_s rad, u_s N), the steady state the
+    cost is centred on: ``cost`` is then the trapezoidal cost (3) of the deviations from it
+    (on the sub-step ends, where the kernel's cost is evaluated without the rate limit's split).
     """
     from towfish_env.physics.parameters import PAPER_Q, PAPER_R
 
@@ -245,21 +340,39 @@ def step_function(
     jump = ca.SX.sym("jump")
     fins = ca.SX.sym("fins", n_substeps)
     x = [xs[i] / scale[i] for i in range(dynamics.N_STATE)]
-    x[2] = x[2] + jump
     p = packed_parameters(params, limits)
+    dist = ca.SX.sym("dist", 2)
+    target = ca.SX.sym("target", N_TARGET)
+    if offset_free:
+        p = list(p)
+        p[dynamics.P_BIAS_ON] = 1.0
+        p[dynamics.P_HULL_MOMENT_X] = p[dynamics.P_HULL_MOMENT_X] - dist[0]
+        p[dynamics.P_NET_WEIGHT] = p[dynamics.P_NET_WEIGHT] + dist[1]
+    _apply_kick_symbolic(x, jump, p)  # TowFish-v0: Ω2 += jump; with kick_angular_impulse the hull's impulse
     free = ca.vertsplit(fins) if fin_mode == "free" else None
-    trace: list | None = [] if residuals else None
+    trace: list | None = [] if (residuals or offset_free) else None
     x_next, d_next, cost, rail = control_period(
         x, delta, cmd, force, float(speed), params.tow_force(speed), p, params.mass, dt, n_substeps,
         [float(v) for v in q_diag], [float(v) for v in r_diag], fin_mode, free, trace,
     )  # fmt: skip
     xs_next = ca.vertcat(*[x_next[i] * scale[i] for i in range(dynamics.N_STATE)])
-    inputs = [xs, delta, cmd, force, jump] + ([fins] if fin_mode == "free" else [])
-    names = ["xs", "delta", "cmd", "force", "jump"] + (["fins"] if fin_mode == "free" else [])
+    inputs = [xs, delta, cmd, force, jump] + ([dist, target] if offset_free else [])
+    names = ["xs", "delta", "cmd", "force", "jump"] + (["dist", "target"] if offset_free else [])
+    inputs += [fins] if fin_mode == "free" else []
+    names += ["fins"] if fin_mode == "free" else []
+    if offset_free:
+        trace = [
+            ([xv - target[i] / scale[i] for i, xv in enumerate(xt)], d - target[dynamics.N_STATE]) for xt, d in trace
+        ]
+        force_dev = force - target[N_TARGET - 1]
+        res = _cost_residuals(trace, force_dev, params, speed, dt, n_substeps, q_diag, r_diag)
+        cost = 0.5 * ca.sumsqr(res)
     outputs = [xs_next, d_next, cost, ca.vertcat(*rail)]
     out_names = ["xs_next", "delta_next", "cost", "r1"]
     if residuals:
-        outputs.append(_cost_residuals(trace, force, params, speed, dt, n_substeps, q_diag, r_diag))
+        if not offset_free:
+            res = _cost_residuals(trace, force, params, speed, dt, n_substeps, q_diag, r_diag)
+        outputs.append(res)
         out_names.append("res")
     return ca.Function(f"towfish_period_{fin_mode}", inputs, outputs, names, out_names)
 
