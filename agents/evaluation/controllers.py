@@ -200,16 +200,22 @@ def make_lqr(actuators: str = "both", variant: str | None = None, *, params: Any
 
 
 def make_mpc(actuators: str = "both", solver: str | None = None, *, params: Any = None, limits: Any = None) -> Any:
-    """``mpc[:<actuators>[:rti]]``: :class:`towfish_env.control.mpc.MPCPolicy` (IPOPT), or with ``rti``
-    :class:`towfish_env.control.mpc_rti.RTIMPCPolicy` (real-time SQP on the same problem)."""
+    """``mpc[:<actuators>[:rti|:offset-free]]``: :class:`towfish_env.control.mpc.MPCPolicy` (IPOPT), with
+    ``rti`` :class:`towfish_env.control.mpc_rti.RTIMPCPolicy` (real-time SQP on the same problem), with
+    ``offset-free`` :class:`towfish_env.control.mpc_offset_free.OffsetFreeMPCPolicy` (disturbance
+    estimate and steady-state target)."""
     if actuators not in _actuator_sets():
         raise ValueError(f"mpc takes one of the actuator sets {_actuator_sets()}")
     if solver is None:
         from towfish_env.control.mpc import MPCPolicy
 
         return MPCPolicy(actuators, params=params, limits=limits)
+    if solver == "offset-free":
+        from towfish_env.control.mpc_offset_free import OffsetFreeMPCPolicy
+
+        return OffsetFreeMPCPolicy(actuators, params=params, limits=limits)
     if solver != "rti":
-        raise ValueError(f"mpc's solver field is 'rti' (real-time SQP), got {solver!r}")
+        raise ValueError(f"mpc's third field is 'rti' (real-time SQP) or 'offset-free', got {solver!r}")
     from towfish_env.control.mpc_rti import RTIMPCPolicy
 
     return RTIMPCPolicy(actuators, params=params, limits=limits)
@@ -247,8 +253,8 @@ _LQR_FORM = (
 )
 _PASSIVE_FORM = "'passive[:<actuators>]' (zero action: the uncontrolled fish, a floor for every controller)"
 _MPC_FORM = (
-    "'mpc[:<actuators>[:rti]]' (constrained nonlinear MPC on the env's model, IPOPT or ':rti' real-time SQP; "
-    "runs where the LQR runs)"
+    "'mpc[:<actuators>[:rti|:offset-free]]' (constrained nonlinear MPC on the env's model, IPOPT or ':rti' "
+    "real-time SQP; ':offset-free': with a disturbance estimate and steady-state target; runs where the LQR runs)"
 )
 register("lqr", make_lqr, "lqr", form=_LQR_FORM)
 register("passive", make_passive, "baseline", form=_PASSIVE_FORM)

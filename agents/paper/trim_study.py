@@ -168,12 +168,18 @@ def steady_table(steps: int) -> list[str]:
 
 
 def kick_table(
-    steps: int, seeds: int, kick_rate: float, kick_std: float, speeds: tuple[float, ...] = GOAL_SPEEDS
+    steps: int,
+    seeds: int,
+    kick_rate: float,
+    kick_std: float,
+    speeds: tuple[float, ...] = GOAL_SPEEDS,
+    cg_offset_x: float | None = None,
 ) -> list[str]:
-    """Fin-limit hits under kicks with the largest CG offset: fins-only LQI against both-actuator LQI."""
+    """Fin-limit hits under kicks with a CG offset (default the largest documented): fins-only LQI
+    against both-actuator LQI."""
     from towfish_env.envs.towfish_v1 import BIAS_RANGES
 
-    cg = BIAS_RANGES["cg_offset_x"][1]
+    cg = BIAS_RANGES["cg_offset_x"][1] if cg_offset_x is None else float(cg_offset_x)
     pf, pb = lqi("fins"), lqi("both")
     rows = [
         "| V̄ (m/s) | fins-only LQI: fin-limit steps, mean abs fin (deg) "
@@ -230,6 +236,54 @@ def weight_table(steps: int = 1200, weights: tuple[float, ...] = (0.001, 300.0, 
     return rows
 
 
+def offset_free_table(speeds: tuple[float, ...], cases: tuple[str, ...], actuators: str = "both") -> list[str]:
+    """J / J* of the MPC, the offset-free MPC and the LQI on suite_v5_bias's deterministic cases.
+
+    J* is the clairvoyant optimum of the biased episode (:func:`towfish_env.control.optimum.solve_episode`,
+    the bias known, replayed in the env); the controllers are designed on the symmetric fish.
+    Rows are printed as they finish (a case costs minutes: J* is a 600-step NLP).
+    """
+    from towfish_agents.evaluation.scenarios import load_suite
+    from towfish_env.control import optimum
+    from towfish_env.control.mpc import MPCPolicy
+    from towfish_env.control.mpc_offset_free import OffsetFreeMPCPolicy
+
+    suite = load_suite("suite_v5_bias")
+    params, limits = v1_params(), v1_limits()
+    pols = {
+        "MPC": MPCPolicy(actuators, params, limits),
+        "offset-free MPC": OffsetFreeMPCPolicy(actuators, params, limits),
+        "LQI (aw)": lqi(actuators),
+    }
+    head = [
+        "| case | V̄ (m/s) | J* | J_relax | "
+        + " | ".join(f"{n}: J/J*" for n in pols)
+        + " | offset-free end: θ (deg), b3 (cm) |",
+        "|---|---|---|---|" + "---|" * len(pols) + "---|",
+    ]
+    print("\n".join(head), flush=True)
+    rows = list(head)
+    for v in speeds:
+        for sc in suite.scenarios(v, only=list(cases)):
+            ep = optimum.Episode(
+                speed=v, actuators=actuators, env_kwargs=dict(sc.env_kwargs), reset_options=dict(sc.reset_options),
+                seed=sc.seeds[0], label=f"{sc.id} at {v} m/s", env_id=sc.env_id,
+            )  # fmt: skip
+            best = optimum.solve_episode(ep)
+            cells, end = [], ""
+            for name, pol in pols.items():
+                pol.reset_episodes()
+                ro = optimum.rollout(ep, pol)
+                cells.append(f"{ro.cost / best.j_star:.4f}")
+                if name == "offset-free MPC":
+                    length = params.length
+                    end = f"{math.degrees(ro.nodes[-1, 1]):+.4f}, {100 * ro.nodes[-1, 0] * length:+.3f}"
+            row = f"| {sc.id} | {v} | {best.j_star:.4g} | {best.j_relax:.4g} | " + " | ".join(cells) + f" | {end} |"
+            print(row, flush=True)
+            rows.append(row)
+    return rows
+
+
 def main(argv: list[str] | None = None) -> int:
     import argparse
     import os
@@ -238,26 +292,34 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description="Measure the trim / integral-action goals of docs/trim.md.")
     parser.add_argument("--steps", type=int, default=600, help="control periods per episode (default 600 = 60 s)")
     parser.add_argument("--seeds", type=int, default=10, help="kick episodes per speed and controller")
-    parser.add_argument("--only", choices=("steady", "kicks", "windup", "weights"), default=None)
+    parser.add_argument("--only", choices=("steady", "kicks", "windup", "weights", "offset-free"), default=None)
+    parser.add_argument(
+        "--cases",
+        nargs="+",
+        default=["cg_x", "cg_z", "heavy", "fin_zero", "cm0", "combined"],
+        help="suite_v5_bias scenarios of the offset-free table (deterministic ones)",
+    )
     parser.add_argument("--kick-std", type=float, default=20.0, help="kick amplitude std (deg/s; rate 0.5/s)")
     parser.add_argument("--speeds", type=float, nargs="+", default=list(GOAL_SPEEDS))
+    parser.add_argument("--cg", type=float, default=None, help="CG offset (m) of the kick table (default 0.004)")
     args = parser.parse_args(argv)
     t0 = time.time()
     sections = {
         "steady": lambda: steady_table(args.steps),
-        "kicks": lambda: kick_table(args.steps, args.seeds, 0.5, args.kick_std, tuple(args.speeds)),
+        "kicks": lambda: kick_table(args.steps, args.seeds, 0.5, args.kick_std, tuple(args.speeds), args.cg),
         "windup": lambda: windup_table(min(args.steps, 300)),
         "weights": weight_table,
+        "offset-free": lambda: offset_free_table(tuple(args.speeds), tuple(args.cases)),
     }
     for name, fn in sections.items():
-        if args.only in (None, name):
+        if args.only == name or (args.only is None and name != "offset-free"):  # J* solves: only on request
             print(f"\n### {name}\n")
             print("\n".join(fn()), flush=True)
     print(f"\n({time.time() - t0:.0f} s wall, load average {os.getloadavg()[0]:.2f})")
     return 0
 
 
-__all__ = ["linear_lqi_response", "lqi", "main", "overshoot_deg", "run_episode", "steady_state"]
+__all__ = ["linear_lqi_response", "lqi", "main", "offset_free_table", "overshoot_deg", "run_episode", "steady_state"]
 
 if __name__ == "__main__":
     raise SystemExit(main())

@@ -198,7 +198,8 @@ class MPCPolicy:
             a = np.asarray(self.fallback.predict(obs)[0], dtype=float)
             cmd = spec.fin_max * a[0] if spec.uses_fins else 0.0
             force = float(spec.limits.force_max) * a[-1] if spec.uses_mass else 0.0
-            xs, d = step(node[:7], node[7], cmd, force, 0.0)[:2]
+            extra = (np.zeros(2), np.zeros(N_NODE + 1)) if spec.offset_free else ()  # no disturbance, any target
+            xs, d = step(node[:7], node[7], cmd, force, 0.0, *extra)[:2]
             nodes.append(np.append(np.array(xs).ravel(), float(d)))
             acts.append(a)
         return tr.pack(np.array(nodes), np.array(acts)), None, None
@@ -214,15 +215,17 @@ class MPCPolicy:
                 best, best_d = key, d
         if best is None:
             return None
-        _speed, nodes, acts, _w, lam_w, lam_g = self._plans.pop(best)
+        _speed, nodes, acts, w, lam_w, lam_g = self._plans.pop(best)
+        target = tr.unpack_target(w)
         if tr.spec.dt != self.config.dt:  # model steps longer than one env step: reuse unshifted
-            return tr.pack(nodes, acts), lam_w, lam_g
+            return tr.pack(nodes, acts, target=target), lam_w, lam_g
         shifted_nodes = np.vstack([nodes[1:], nodes[-1:]])
         shifted_acts = np.vstack([acts[1:], acts[-1:]])
-        return tr.pack(shifted_nodes, shifted_acts), lam_w, lam_g
+        return tr.pack(shifted_nodes, shifted_acts, target=target), lam_w, lam_g
 
-    def act(self, obs: np.ndarray) -> np.ndarray:
-        """Env action (n_act,) for one observation (9,)."""
+    def act(self, obs: np.ndarray, dist: np.ndarray | None = None) -> np.ndarray:
+        """Env action (n_act,) for one observation (9,); ``dist`` the estimated disturbance of an
+        offset-free problem (:class:`towfish_env.control.mpc_offset_free.OffsetFreeMPCPolicy`)."""
         speed = float(np.clip(SPEED_MID + SPEED_HALF * float(obs[8]), *SPEED_RANGE))
         tr = self.problem(speed)
         speed = tr.spec.speed
@@ -232,7 +235,7 @@ class MPCPolicy:
             guess = self._cold_guess(tr, node0, float(obs[8]))
         w0, lam_w, lam_g = guess
         t0, c0 = time.perf_counter(), time.thread_time()
-        sol = tr.solve(node0, w0, None, lam_w, lam_g)
+        sol = tr.solve(node0, w0, None, lam_w, lam_g, dist)
         self.solve_times.append(time.perf_counter() - t0)
         self.solve_cpu.append(time.thread_time() - c0)
         self.iterations.append(sol.iterations)

@@ -19,6 +19,16 @@ Path constraints: |r1| ≤ rail_max (1 − ``rail_margin``) at every sub-step en
 tests the stops, so the optimum stays off them), the env's envelope |x̃_i| ≤ bound_i at the nodes.
 An optional terminal cost ½ s_Nᵀ S s_N turns the problem into an MPC stage.
 
+Offset-free (``offset_free=True``, the offset-free MPC of :mod:`towfish_env.control.mpc`): two more
+parameters d = (M_d N·m, Z_d N), a constant pitching moment and net weight on the model
+(:func:`towfish_env.physics.casadi_model.step_function`), and a steady-state target
+s_s = [x̃_s, δ_s], a_s among the decision variables with s_s = F(s_s, a_s, d) (the env period's
+fixed point: ẋ = 0 at the commanded fin angle) and the regulated outputs (θ̃, and b̃3 with both
+actuators, :data:`TARGET_OUTPUTS`) weighted ½ ``target_weight`` ỹ_s². Stage and terminal costs
+are on s − s_s and u − u_s: the target calculation of Pannocchia & Rawlings (AIChE J. 49, 2003)
+solved in the same NLP as the regulation, so the target is the model's own steady state with
+the estimated disturbance, and where no steady state holds ỹ_s = 0 the nearest one is taken.
+
 Hessian (``hessian``): ``"exact"``, IPOPT's exact Hessian of the Lagrangian, or
 ``"gauss-newton"``: the cost is ½‖R(w)‖² (the trapezoid points' weighted x̃, δ, ũ), so
 J_Rᵀ J_R (+ S) approximates it without the residuals' and the defects' curvature; it costs one
@@ -41,7 +51,12 @@ from towfish_env.physics.parameters import PAPER_Q, PAPER_R, ActuatorLimits, Tow
 N_NODE = dynamics.N_STATE + 1  # x̃ and the applied fin angle
 ENVELOPE = (5.0, math.radians(60.0), 50.0, 50.0, 50.0, 0.5, 50.0)
 """TowFish-v0's default safe envelope on x̃ (depth 10 m / l, 60° pitch, rates ±50, r1/l ±0.5)."""
-CONSTRAINT_GROUPS = ("dynamics", "rail", "fin_rate", "envelope")
+CONSTRAINT_GROUPS = ("dynamics", "rail", "fin_rate", "envelope", "target")
+TARGET_OUTPUTS = {"fins": (1,), "mass": (1,), "both": (1, 0)}
+"""Regulated outputs of the offset-free target per actuator set: pitch (and depth with both), as
+the LQI's integrators (one input holds one output)."""
+N_DIST = 2
+"""Disturbance parameters of an offset-free problem: pitching moment (N·m), net weight (N)."""
 HESSIANS = ("exact", "gauss-newton")
 
 
@@ -69,6 +84,10 @@ class ProblemSpec:
     first_substeps: int | None = None
     """RK4 sub-steps of the first step if they differ from ``n_substeps`` (an MPC whose later,
     coarser model steps use fewer; the first one stays the env's own)."""
+    offset_free: bool = False
+    """Disturbance parameters and the steady-state target in the NLP (see the module doc)."""
+    target_weight: float = 1e4
+    """Weight of ½ ỹ_sᵀ ỹ_s on the target's regulated outputs (nondimensional, the paper's Q is 1000)."""
 
     def __post_init__(self) -> None:
         if self.actuators not in ("fins", "mass", "both"):
@@ -82,6 +101,10 @@ class ProblemSpec:
                 raise ValueError(f"limits.{name} must be finite: it scales the env action in [-1, 1]")
         if self.first_substeps is not None and int(self.first_substeps) < 1:
             raise ValueError(f"first_substeps={self.first_substeps!r} must be >= 1 (or None)")
+        if self.offset_free and self.fin_mode == "free":
+            raise ValueError("offset_free is only supported for the env-problem fin modes ('exact', 'smooth')")
+        if not self.target_weight > 0.0:
+            raise ValueError(f"target_weight={self.target_weight!r} must be > 0")
         if self.terminal is not None and len(self.terminal) != N_NODE * N_NODE:
             raise ValueError(f"terminal must hold {N_NODE * N_NODE} values (8×8), got {len(self.terminal)}")
 
@@ -125,6 +148,8 @@ class Solution:
     w: np.ndarray
     lam_w: np.ndarray
     lam_g: np.ndarray
+    target: np.ndarray | None = None
+    """Offset-free problems: the steady state [x̃_s, δ_s, a_s] the plan regulates to."""
 
 
 DEFAULT_IPOPT = {
@@ -155,8 +180,9 @@ class Transcription:
         ns = spec.n_substeps
         free = spec.fin_mode == "free"
         gn = hessian == "gauss-newton"
+        of = spec.offset_free
         step = casadi_model.step_function(
-            spec.params, spec.limits, spec.speed, spec.dt, ns, spec.q_diag, spec.r_diag, spec.fin_mode, gn
+            spec.params, spec.limits, spec.speed, spec.dt, ns, spec.q_diag, spec.r_diag, spec.fin_mode, gn, of
         )
         self.step = step
         self.step_first = step
@@ -166,17 +192,27 @@ class Transcription:
             if free:
                 raise ValueError("first_dt and first_substeps are only supported for the env-problem fin modes")
             self.step_first = casadi_model.step_function(
-                spec.params, spec.limits, spec.speed, first_dt, first_ns, spec.q_diag, spec.r_diag, spec.fin_mode, gn
-            )
+                spec.params, spec.limits, spec.speed, first_dt, first_ns, spec.q_diag, spec.r_diag, spec.fin_mode,
+                gn, of,
+            )  # fmt: skip
         nodes = ca.MX.sym("nodes", N_NODE, n)
         acts = ca.MX.sym("acts", na, n)
         fins = ca.MX.sym("fins", ns, n) if free else None
-        par = ca.MX.sym("par", N_NODE + n)  # initial node, kicks ΔΩ2 (rad/s) per step
+        n_dist = N_DIST if of else 0
+        par = ca.MX.sym("par", N_NODE + n + n_dist)  # initial node, kicks ΔΩ2 (rad/s) per step, disturbance
         prev = ca.horzcat(par[:N_NODE], nodes[:, : n - 1])
         zero = ca.MX.zeros(1, n)
         cmd = spec.fin_max * acts[0, :] if spec.uses_fins else zero
         force = float(spec.limits.force_max) * acts[na - 1, :] if spec.uses_mass else zero
-        args = [prev[: dynamics.N_STATE, :], prev[dynamics.N_STATE, :], cmd, force, par[N_NODE:].T]
+        args = [prev[: dynamics.N_STATE, :], prev[dynamics.N_STATE, :], cmd, force, par[N_NODE : N_NODE + n].T]
+        target = None
+        if of:
+            target = ca.MX.sym("target", N_NODE + na)  # [x̃_s, δ_s, a_s]
+            dist = par[N_NODE + n :]
+            cmd_s = spec.fin_max * target[N_NODE] if spec.uses_fins else 0.0
+            force_s = float(spec.limits.force_max) * target[N_NODE + na - 1] if spec.uses_mass else 0.0
+            target_step = ca.vertcat(target[:N_NODE], force_s)
+            args += [ca.repmat(dist, 1, n), ca.repmat(target_step, 1, n)]
         if free:
             args.append(fins)
         if self.step_first is step:
@@ -195,6 +231,11 @@ class Transcription:
             ),
             "rail": rail,
         }
+        if of:
+            fixed = self.step_first(
+                target[: dynamics.N_STATE], target[dynamics.N_STATE], cmd_s, force_s, 0.0, dist, target_step
+            )
+            groups["target"] = ca.vertcat(fixed[0], fixed[1]) - target[:N_NODE]
         if free:
             path = ca.vertcat(prev[dynamics.N_STATE, :], fins)
             groups["fin_rate"] = ca.vec(path[1:, :] - path[:-1, :])
@@ -202,11 +243,17 @@ class Transcription:
         terminal = 0
         if spec.terminal is not None:
             s_mat = np.asarray(spec.terminal, dtype=float).reshape(N_NODE, N_NODE)
-            last = nodes[:, n - 1]
+            last = nodes[:, n - 1] - (target[:N_NODE] if of else 0)
             terminal = 0.5 * ca.bilin(ca.DM(s_mat), last, last)
             objective = objective + terminal
-        self._cost_fn = ca.Function("step_costs", [self._w_of(nodes, acts, fins), par], [cost])
-        self.w = self._w_of(nodes, acts, fins)
+        if of:
+            picked = ca.vertcat(*[target[i] for i in TARGET_OUTPUTS[spec.actuators]])
+            target_cost = 0.5 * float(spec.target_weight) * ca.sumsqr(picked)
+            objective = objective + target_cost
+            if gn:
+                res = ca.vertcat(res, math.sqrt(float(spec.target_weight)) * picked)
+        self._cost_fn = ca.Function("step_costs", [self._w_of(nodes, acts, fins, target), par], [cost])
+        self.w = self._w_of(nodes, acts, fins, target)
         self.g = ca.vertcat(*groups.values())
         self._g_fn = ca.Function("towfish_g", [self.w, par], [self.g])
         self.group_slices = {}
@@ -244,21 +291,25 @@ class Transcription:
         return fn.expand() if expand else fn
 
     @staticmethod
-    def _w_of(nodes, acts, fins):
+    def _w_of(nodes, acts, fins, target=None):
         parts = [ca.vec(nodes), ca.vec(acts)] + ([ca.vec(fins)] if fins is not None else [])
-        return ca.vertcat(*parts)
+        return ca.vertcat(*parts, *([target] if target is not None else []))
 
     def _bounds(self, n: int, na: int, ns: int, free: bool) -> None:
         spec = self.spec
         node_hi = np.array([*spec.envelope, spec.fin_max])
-        self.lbw = np.concatenate(
-            [np.tile(-node_hi, n), -np.ones(na * n)] + ([np.full(ns * n, -spec.fin_max)] if free else [])
+        rail = math.inf if spec.limits.rail_max is None else spec.limits.rail_max * (1.0 - spec.rail_margin)
+        target_hi = []
+        if spec.offset_free:  # the target inside the envelope, its mass off the stops' margin
+            target_hi = [node_hi.copy(), np.ones(na)]
+            target_hi[0][5] = min(target_hi[0][5], rail / spec.params.length)
+        self.lbw = -np.concatenate(
+            [np.tile(node_hi, n), np.ones(na * n)] + ([np.full(ns * n, spec.fin_max)] if free else []) + target_hi
         )
         self.ubw = -self.lbw
         if free and not spec.uses_fins:
             self.lbw[-ns * n :] = 0.0
             self.ubw[-ns * n :] = 0.0
-        rail = math.inf if spec.limits.rail_max is None else spec.limits.rail_max * (1.0 - spec.rail_margin)
         lbg = np.zeros(self.g.numel())
         ubg = np.zeros(self.g.numel())
         sl = self.group_slices["rail"]
@@ -271,13 +322,20 @@ class Transcription:
         self.n_acts_w = na * n
 
     # ------------------------------------------------------------------------------------------
-    def pack(self, nodes: np.ndarray, actions: np.ndarray, fins: np.ndarray | None = None) -> np.ndarray:
-        """Decision vector from nodes (N+1, 8) (row 0 is ignored), actions (N, n_act), fins (N, ns)."""
+    def pack(
+        self, nodes: np.ndarray, actions: np.ndarray, fins: np.ndarray | None = None, target: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Decision vector from nodes (N+1, 8) (row 0 is ignored), actions (N, n_act), fins (N, ns)
+        and (offset-free) the target [x̃_s, δ_s, a_s] (default: the last node and action)."""
         parts = [np.asarray(nodes, float)[1:].reshape(-1), np.asarray(actions, float).reshape(-1)]
         if self.spec.fin_mode == "free":
             if fins is None:
                 raise ValueError("fin_mode='free' needs a fins guess (N, n_substeps)")
             parts.append(np.asarray(fins, float).reshape(-1))
+        if self.spec.offset_free:
+            if target is None:
+                target = np.concatenate([np.asarray(nodes, float)[-1], np.asarray(actions, float)[-1]])
+            parts.append(np.asarray(target, float).reshape(-1))
         return np.concatenate(parts)
 
     def unpack(self, w: np.ndarray, node0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
@@ -289,11 +347,22 @@ class Transcription:
             fins = w[self.n_nodes_w + self.n_acts_w :].reshape(n, self.spec.n_substeps)
         return nodes, acts, fins
 
-    def parameters(self, node0: np.ndarray, jumps: np.ndarray | None = None) -> np.ndarray:
+    def unpack_target(self, w: np.ndarray) -> np.ndarray | None:
+        """The offset-free target [x̃_s, δ_s, a_s] in ``w`` (None for other problems)."""
+        return np.array(w[-(N_NODE + self.spec.n_act) :]) if self.spec.offset_free else None
+
+    def parameters(
+        self, node0: np.ndarray, jumps: np.ndarray | None = None, dist: np.ndarray | None = None
+    ) -> np.ndarray:
         jumps = np.zeros(self.spec.n_steps) if jumps is None else np.asarray(jumps, float)
         if jumps.shape != (self.spec.n_steps,):
             raise ValueError(f"jumps must have shape ({self.spec.n_steps},), got {jumps.shape}")
-        return np.concatenate([np.asarray(node0, float), jumps])
+        extra = []
+        if self.spec.offset_free:
+            extra = [np.zeros(N_DIST) if dist is None else np.asarray(dist, float).reshape(N_DIST)]
+        elif dist is not None:
+            raise ValueError("dist is a parameter of offset-free problems only (ProblemSpec(offset_free=True))")
+        return np.concatenate([np.asarray(node0, float), jumps, *extra])
 
     def violations(self, w: np.ndarray, par: np.ndarray) -> dict[str, float]:
         """Largest violation per constraint group at ``w`` (scaled to the group's units)."""
@@ -313,9 +382,11 @@ class Transcription:
         jumps: np.ndarray | None = None,
         lam_w0: np.ndarray | None = None,
         lam_g0: np.ndarray | None = None,
+        dist: np.ndarray | None = None,
     ) -> Solution:
-        """Solve from initial node ``node0`` = [x̃0, δ0] and guess ``w0``; kicks ``jumps`` (rad/s)."""
-        par = self.parameters(node0, jumps)
+        """Solve from initial node ``node0`` = [x̃0, δ0] and guess ``w0``; kicks ``jumps`` (rad/s);
+        ``dist`` the disturbance (M_d N·m, Z_d N) of an offset-free problem."""
+        par = self.parameters(node0, jumps, dist)
         kwargs = dict(x0=w0, p=par, lbx=self.lbw, ubx=self.ubw, lbg=self.lbg, ubg=self.ubg)
         if lam_w0 is not None:
             kwargs["lam_x0"] = lam_w0
@@ -342,4 +413,5 @@ class Transcription:
             w=w,
             lam_w=np.array(res["lam_x"]).ravel(),
             lam_g=np.array(res["lam_g"]).ravel(),
+            target=self.unpack_target(w),
         )
