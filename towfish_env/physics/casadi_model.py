@@ -321,9 +321,9 @@ def step_function(
     cost = ½‖res‖²: the period's cost as a sum of squares, for a Gauss-Newton Hessian.
 
     ``offset_free=True`` (the offset-free MPC, :mod:`towfish_env.control.mpc`) adds two inputs
-    after ``jump``: ``dist`` = (M_d N·m, Z_d N), a constant pitching moment on the hull
-    (+ nose down, the sign of a forward CG offset's −W_h x_g) and a net weight at the centre of
-    buoyancy, entering through the kernel's own asymmetry terms (``P_HULL_MOMENT_X`` −= M_d,
+    after ``jump``: ``dist`` = (M_d N·m, Z_d N), a pitching moment on the hull (M_d cos θ in the
+    pitch row, as a CG offset x_g's M_d = −W_h x_g) and a net weight at the centre of buoyancy,
+    entering through the kernel's own asymmetry terms (``P_HULL_MOMENT_X`` −= M_d,
     ``P_NET_WEIGHT`` += Z_d); and ``target`` = (x̃_s[7], δ_s rad, u_s N), the steady state the
     cost is centred on: ``cost`` is then the trapezoidal cost (3) of the deviations from it
     (on the sub-step ends, where the kernel's cost is evaluated without the rate limit's split).
