@@ -210,12 +210,13 @@ def make_mpc(actuators: str = "both", solver: str | None = None, *, params: Any 
         from towfish_env.control.mpc import MPCPolicy
 
         return MPCPolicy(actuators, params=params, limits=limits)
-    if solver == "offset-free":
+    if solver in ("offset-free", "offset-free-economic"):
         from towfish_env.control.mpc_offset_free import OffsetFreeMPCPolicy
 
-        return OffsetFreeMPCPolicy(actuators, params=params, limits=limits)
+        cost = "economic" if solver.endswith("economic") else "outputs"
+        return OffsetFreeMPCPolicy(actuators, params=params, limits=limits, target_cost=cost)
     if solver != "rti":
-        raise ValueError(f"mpc's third field is 'rti' (real-time SQP) or 'offset-free', got {solver!r}")
+        raise ValueError(f"mpc's third field is 'rti', 'offset-free' or 'offset-free-economic', got {solver!r}")
     from towfish_env.control.mpc_rti import RTIMPCPolicy
 
     return RTIMPCPolicy(actuators, params=params, limits=limits)
@@ -254,7 +255,8 @@ _LQR_FORM = (
 _PASSIVE_FORM = "'passive[:<actuators>]' (zero action: the uncontrolled fish, a floor for every controller)"
 _MPC_FORM = (
     "'mpc[:<actuators>[:rti|:offset-free]]' (constrained nonlinear MPC on the env's model, IPOPT or ':rti' "
-    "real-time SQP; ':offset-free': with a disturbance estimate and steady-state target; runs where the LQR runs)"
+    "real-time SQP; ':offset-free[-economic]': with a disturbance estimate and a steady-state target, pitch and "
+    "depth at 0 or the cheapest steady state of cost (3); runs where the LQR runs)"
 )
 register("lqr", make_lqr, "lqr", form=_LQR_FORM)
 register("passive", make_passive, "baseline", form=_PASSIVE_FORM)

@@ -253,6 +253,7 @@ def offset_free_table(speeds: tuple[float, ...], cases: tuple[str, ...], actuato
     pols = {
         "MPC": MPCPolicy(actuators, params, limits),
         "offset-free MPC": OffsetFreeMPCPolicy(actuators, params, limits),
+        "offset-free MPC, economic target": OffsetFreeMPCPolicy(actuators, params, limits, target_cost="economic"),
         "LQI (aw)": lqi(actuators),
     }
     head = [

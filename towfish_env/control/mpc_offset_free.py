@@ -18,6 +18,9 @@ Rawlings, AIChE J. 49, 2003), on the MPC of :mod:`towfish_env.control.mpc`:
   s_s = F(s_s, a_s, d̂) and the regulated outputs (θ, and b3 with both actuators) at 0, weighted
   so that the nearest steady state is taken where none holds them at 0; stage and terminal costs
   are cost (3) on the deviations from the target (:mod:`towfish_env.control.transcription`).
+  ``target_cost="economic"`` (spec ``mpc:<act>:offset-free-economic``) takes instead the steady
+  state cheapest on cost (3) itself: cost (3) charges the steady trim force, so the clairvoyant
+  optimum does not hold θ = b3 = 0 exactly, and neither does this target.
 
 With both actuators d has as many entries as there are regulated outputs, so a constant
 disturbance of this form is removed without offset. The documented asymmetries of TowFish-v1 are
@@ -38,7 +41,7 @@ import scipy.linalg
 
 from towfish_env.control.lqr import observation_batch
 from towfish_env.control.mpc import MPCConfig, MPCPolicy
-from towfish_env.control.transcription import N_DIST, N_NODE, ProblemSpec
+from towfish_env.control.transcription import N_DIST, N_NODE, TARGET_COSTS, ProblemSpec
 from towfish_env.physics import casadi_model, dynamics
 from towfish_env.physics.parameters import (
     PAPER_Q,
@@ -103,9 +106,13 @@ class OffsetFreeMPCPolicy(MPCPolicy):
         r: tuple[float, ...] = PAPER_R,
         estimator: EstimatorConfig | None = None,
         target_weight: float = 1e4,
+        target_cost: str = "outputs",
     ) -> None:
         super().__init__(actuators, params, limits, config, q, r)
-        self.name = f"mpc:{actuators}:offset-free"
+        if target_cost not in TARGET_COSTS:
+            raise ValueError(f"target_cost={target_cost!r} is not allowed; choose one of {TARGET_COSTS}")
+        self.target_cost = target_cost
+        self.name = f"mpc:{actuators}:offset-free" + ("-economic" if target_cost == "economic" else "")
         self.estimator = EstimatorConfig() if estimator is None else estimator
         if not target_weight > 0.0:
             raise ValueError(f"target_weight={target_weight!r} must be > 0")
@@ -119,7 +126,9 @@ class OffsetFreeMPCPolicy(MPCPolicy):
         return N_NODE + N_DIST + self.n_act
 
     def problem_spec(self, speed: float) -> ProblemSpec:
-        return dataclasses.replace(super().problem_spec(speed), offset_free=True, target_weight=self.target_weight)
+        base = super().problem_spec(speed)
+        weight, cost = self.target_weight, self.target_cost
+        return dataclasses.replace(base, offset_free=True, target_weight=weight, target_cost=cost)
 
     @functools.lru_cache(maxsize=16)  # noqa: B019  (one policy object per run; speeds are few)
     def _filter(self, speed: float) -> tuple[ca.Function, np.ndarray]:

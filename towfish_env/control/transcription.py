@@ -56,6 +56,7 @@ TARGET_OUTPUTS = {"fins": (1,), "mass": (1,), "both": (1, 0)}
 """Regulated outputs of the offset-free target per actuator set: pitch (and depth with both), as
 the LQI's integrators (one input holds one output)."""
 N_DIST = 2
+TARGET_COSTS = ("outputs", "economic")
 """Disturbance parameters of an offset-free problem: pitching moment (N·m), net weight (N)."""
 HESSIANS = ("exact", "gauss-newton")
 
@@ -87,6 +88,12 @@ class ProblemSpec:
     offset_free: bool = False
     """Disturbance parameters and the steady-state target in the NLP (see the module doc)."""
     target_weight: float = 1e4
+    target_cost: str = "outputs"
+    """What the target minimizes (× ``target_weight``): ``"outputs"``, ½ ỹ_sᵀ ỹ_s (the regulated
+    outputs at 0 where a steady state holds them: offset-free); ``"economic"``, the stage cost (3)
+    at the steady state, ½ x̃_sᵀQx̃_s + ½ ũ_sᵀRũ_s (the optimal steady-state target of Rao &
+    Rawlings, J. Process Control 9, 1999: the steady state the clairvoyant optimum tends to,
+    trading pitch and depth error against the steady trim force)."""
     """Weight of ½ ỹ_sᵀ ỹ_s on the target's regulated outputs (nondimensional, the paper's Q is 1000)."""
 
     def __post_init__(self) -> None:
@@ -103,6 +110,8 @@ class ProblemSpec:
             raise ValueError(f"first_substeps={self.first_substeps!r} must be >= 1 (or None)")
         if self.offset_free and self.fin_mode == "free":
             raise ValueError("offset_free is only supported for the env-problem fin modes ('exact', 'smooth')")
+        if self.target_cost not in TARGET_COSTS:
+            raise ValueError(f"target_cost={self.target_cost!r} is not allowed; choose one of {TARGET_COSTS}")
         if not self.target_weight > 0.0:
             raise ValueError(f"target_weight={self.target_weight!r} must be > 0")
         if self.terminal is not None and len(self.terminal) != N_NODE * N_NODE:
@@ -247,7 +256,15 @@ class Transcription:
             terminal = 0.5 * ca.bilin(ca.DM(s_mat), last, last)
             objective = objective + terminal
         if of:
-            picked = ca.vertcat(*[target[i] for i in TARGET_OUTPUTS[spec.actuators]])
+            if spec.target_cost == "outputs":
+                picked = ca.vertcat(*[target[i] for i in TARGET_OUTPUTS[spec.actuators]])
+            else:  # √ of the stage cost's weights times the target's nondimensional state and inputs
+                u_nd = force_s * spec.params.length / (spec.params.mass * spec.speed**2)
+                picked = ca.vertcat(
+                    *[math.sqrt(float(q)) * target[i] for i, q in enumerate(spec.q_diag) if q > 0.0],
+                    math.sqrt(float(spec.r_diag[0])) * target[dynamics.N_STATE],
+                    math.sqrt(float(spec.r_diag[1])) * u_nd,
+                )
             target_cost = 0.5 * float(spec.target_weight) * ca.sumsqr(picked)
             objective = objective + target_cost
             if gn:
