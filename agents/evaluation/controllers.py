@@ -200,16 +200,23 @@ def make_lqr(actuators: str = "both", variant: str | None = None, *, params: Any
 
 
 def make_mpc(actuators: str = "both", solver: str | None = None, *, params: Any = None, limits: Any = None) -> Any:
-    """``mpc[:<actuators>[:rti]]``: :class:`towfish_env.control.mpc.MPCPolicy` (IPOPT), or with ``rti``
-    :class:`towfish_env.control.mpc_rti.RTIMPCPolicy` (real-time SQP on the same problem)."""
+    """``mpc[:<actuators>[:rti|:offset-free]]``: :class:`towfish_env.control.mpc.MPCPolicy` (IPOPT), with
+    ``rti`` :class:`towfish_env.control.mpc_rti.RTIMPCPolicy` (real-time SQP on the same problem), with
+    ``offset-free`` :class:`towfish_env.control.mpc_offset_free.OffsetFreeMPCPolicy` (disturbance
+    estimate and steady-state target)."""
     if actuators not in _actuator_sets():
         raise ValueError(f"mpc takes one of the actuator sets {_actuator_sets()}")
     if solver is None:
         from towfish_env.control.mpc import MPCPolicy
 
         return MPCPolicy(actuators, params=params, limits=limits)
+    if solver in ("offset-free", "offset-free-economic"):
+        from towfish_env.control.mpc_offset_free import OffsetFreeMPCPolicy
+
+        cost = "economic" if solver.endswith("economic") else "outputs"
+        return OffsetFreeMPCPolicy(actuators, params=params, limits=limits, target_cost=cost)
     if solver != "rti":
-        raise ValueError(f"mpc's solver field is 'rti' (real-time SQP), got {solver!r}")
+        raise ValueError(f"mpc's third field is 'rti', 'offset-free' or 'offset-free-economic', got {solver!r}")
     from towfish_env.control.mpc_rti import RTIMPCPolicy
 
     return RTIMPCPolicy(actuators, params=params, limits=limits)
@@ -247,8 +254,9 @@ _LQR_FORM = (
 )
 _PASSIVE_FORM = "'passive[:<actuators>]' (zero action: the uncontrolled fish, a floor for every controller)"
 _MPC_FORM = (
-    "'mpc[:<actuators>[:rti]]' (constrained nonlinear MPC on the env's model, IPOPT or ':rti' real-time SQP; "
-    "runs where the LQR runs)"
+    "'mpc[:<actuators>[:rti|:offset-free]]' (constrained nonlinear MPC on the env's model, IPOPT or ':rti' "
+    "real-time SQP; ':offset-free[-economic]': with a disturbance estimate and a steady-state target, pitch and "
+    "depth at 0 or the cheapest steady state of cost (3); runs where the LQR runs)"
 )
 register("lqr", make_lqr, "lqr", form=_LQR_FORM)
 register("passive", make_passive, "baseline", form=_PASSIVE_FORM)
