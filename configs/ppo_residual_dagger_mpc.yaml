@@ -1,10 +1,12 @@
-# The multi-speed residual (ppo_residual_multispeed.yaml: lowgain LQR + 0.3 x network, V ~ U(0.5, 3)
-# m/s per episode) initialized by imitation of the MPC instead of from zero: the network is fit to
-# (a_MPC - a_LQR) / 0.3 on MPC demonstrations (16 episodes of 30 s), then 5 DAgger rounds of 8
-# episodes relabel the states the residual policy visits; PPO then fine-tunes at a low learning rate.
+# The shipped MPC-imitation agent (pretrained:ppo_residual_dagger_mpc, its imitation network: the run's
+# pretrained/ folder). A residual of authority 0.6 on the clipped LQR (the paper-weight sampled-data LQR,
+# the law the MPC reduces to near trim with its Riccati terminal cost), V ~ U(0.5, 3) m/s per episode,
+# fit to clip((a_MPC - a_LQR) / 0.6, -1, 1) on 16 MPC episodes of 30 s, then 6 DAgger rounds of 8
+# episodes. The PPO fine-tuning that follows is short and slow (2e4 steps at 1e-5): in the runs of
+# ppo_residual_dagger_mpc_lowgain.yaml and _s03.yaml, PPO from the imitation network made it worse.
 algo: ppo
 seed: 0
-n_timesteps: !!float 3e5
+n_timesteps: !!float 2e4
 policy: MlpPolicy
 n_envs: 4
 normalize: {norm_obs: true, norm_reward: true}
@@ -13,7 +15,7 @@ batch_size: 256
 n_epochs: 5
 gamma: 0.99
 gae_lambda: 0.95
-learning_rate: !!float 3e-5
+learning_rate: !!float 1e-5
 clip_range: 0.1
 ent_coef: 0.0
 policy_kwargs:
@@ -22,8 +24,8 @@ policy_kwargs:
   ortho_init: false
 residual:
   controller: lqr
-  variant: lowgain
-  scale: 0.3
+  variant: clipped
+  scale: 0.6
 eval_freq: 50000
 n_eval_episodes: 20
 save_freq: 100000
@@ -40,7 +42,7 @@ pretrain:
   expert: mpc
   method: dagger
   demo_episodes: 16
-  dagger_iterations: 5
+  dagger_iterations: 6
   dagger_episodes: 8
   beta: 0.3
   beta_decay: 0.5
