@@ -80,8 +80,16 @@ is put back and stopped by a perfectly plastic impact that keeps the body moment
 
 from __future__ import annotations
 
+import ctypes
 import functools
+import hashlib
+import itertools
 import math
+import os
+import shutil
+import subprocess
+import warnings
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -183,9 +191,57 @@ def _hull_force(ca, lon, u, v, w):
     return [f1, f2, f3]
 
 
-def _model(params: TowFish3DParams):
+def _spd_solve(ca, a, b):
+    """x = A⁻¹ b for the symmetric positive definite SX matrix A (n×n) and SX b (n×k): LDLᵀ factorization written out
+    entry by entry, skipping the structural zeros of A (M(r) has 20 of 64), about a fifth of the operations of
+    CasADi's symbolic QR (``ca.solve``); the same solution to round-off (M(r) is well conditioned)."""
+    n = a.size1()
+    lower = [[None] * n for _ in range(n)]
+    diag = [None] * n
+    for j in range(n):
+        d = a[j, j]
+        for k in range(j):
+            if lower[j][k] is not None:
+                d = d - lower[j][k] * lower[j][k] * diag[k]
+        diag[j] = d
+        for i in range(j + 1, n):
+            s = a[i, j]
+            terms = [k for k in range(j) if lower[i][k] is not None and lower[j][k] is not None]
+            if s.is_zero() and not terms:
+                continue
+            for k in terms:
+                s = s - lower[i][k] * lower[j][k] * diag[k]
+            lower[i][j] = s / d
+    cols = []
+    for c in range(b.size2()):
+        z = [b[i, c] for i in range(n)]
+        for i in range(n):  # L z = b
+            for k in range(i):
+                if lower[i][k] is not None:
+                    z[i] = z[i] - lower[i][k] * z[k]
+        z = [z[i] / diag[i] for i in range(n)]
+        for i in reversed(range(n)):  # Lᵀ x = D⁻¹ z
+            for k in range(i + 1, n):
+                if lower[k][i] is not None:
+                    z[i] = z[i] - lower[k][i] * z[k]
+        cols.append(ca.vertcat(*z))
+    return ca.horzcat(*cols)
+
+
+def _solver(ca, solver: str):
+    """The linear solve of M(r): ``"ldl"`` (:func:`_spd_solve`, the default) or ``"qr"`` (CasADi's ``ca.solve``)."""
+    if solver == "ldl":
+        return lambda a, b: _spd_solve(ca, a, b)
+    if solver == "qr":
+        return ca.solve
+    raise ValueError(f"solver must be 'ldl' or 'qr', got {solver!r}")
+
+
+def _model(params: TowFish3DParams, solver: str = "ldl"):
     """The symbolic model: (x, u, speed, fbar, current, rail_max (2)) -> ẋ, constrained and free, and M(r)."""
     import casadi as ca
+
+    solve = _solver(ca, solver)
 
     lon = params.longitudinal
     x = ca.SX.sym("x", N_STATE)
@@ -289,8 +345,8 @@ def _model(params: TowFish3DParams):
     )  # fmt: skip
     rhs_vec = gen - ca.mtimes(jac_r, ca.vertcat(rxd, ryd))
     mass = mass_fn(rr)
-    acc = ca.solve(mass, rhs_vec)
-    z = ca.solve(mass, ca.SX.eye(8)[:, 6:8])  # columns of M⁻¹ of the two rail coordinates
+    acc = solve(mass, rhs_vec)
+    z = solve(mass, ca.SX.eye(8)[:, 6:8])  # columns of M⁻¹ of the two rail coordinates
 
     def pushing(pos, vel, a, limit):
         out = ca.logic_and(ca.logic_and(pos >= limit, vel >= 0.0), a > 0.0)
@@ -304,6 +360,10 @@ def _model(params: TowFish3DParams):
     lam_x = ca.if_else(on_y, -(gyy * ax - gxy * ay) / det, -ax / gxx)
     lam_y = ca.if_else(on_x, -(gxx * ay - gxy * ax) / det, -ay / gyy)
     acc_c = acc + ca.if_else(on_x, lam_x, 0.0) * z[:, 0] + ca.if_else(on_y, lam_y, 0.0) * z[:, 1]
+    # a held mass's acceleration is zero, exactly: its round-off would otherwise move it off the stop within the
+    # sub-step (position just inside, or rate just negative) and flip the stop test of the next RK4 stage
+    acc_c[6] = ca.if_else(on_x, 0.0, acc_c[6])
+    acc_c[7] = ca.if_else(on_y, 0.0, acc_c[7])
 
     def xdot(a):
         tan_th = sth / cth
@@ -325,11 +385,11 @@ def _model(params: TowFish3DParams):
 
 
 @functools.lru_cache(maxsize=16)
-def _functions(params: TowFish3DParams) -> dict[str, Any]:
-    """The model's CasADi functions for ``params`` (built once per parameter set)."""
+def _functions(params: TowFish3DParams, solver: str = "ldl") -> dict[str, Any]:
+    """The model's CasADi functions for ``params`` (built once per parameter set and ``solver``)."""
     import casadi as ca
 
-    free, constrained, mass_fn = _model(params)
+    free, constrained, mass_fn = _model(params, solver)
     x = ca.SX.sym("x", N_STATE)
     uin = ca.SX.sym("u", N_INPUT)
     vbar, fbar, current = ca.SX.sym("speed"), ca.SX.sym("fbar"), ca.SX.sym("current")
@@ -466,17 +526,44 @@ def _ramp(delta0: float, cmd: float, rate: float, t: float) -> float:
     return delta0 + (limit if move > limit else -limit if move < -limit else move)
 
 
+def _impact(ca, mass_fn, solve, xs, rail, pos_i: int, nu_i: int):
+    """The state after the mass on rail ``pos_i`` (5: r_x, 13: r_y; ``nu_i`` its index in ν) is put back on its stop
+    and stopped by a perfectly plastic impact that keeps the momenta M(r) ν (body and the other rail)."""
+    nu = ca.vertcat(*(xs[i] for i in _NU))
+    mom = ca.mtimes(mass_fn(ca.vertcat(xs[5], xs[13])), nu)
+    elems = [xs[i] for i in range(N_STATE)]
+    elems[pos_i] = ca.sign(xs[pos_i]) * rail
+    mass_new = mass_fn(ca.vertcat(elems[5], elems[13]))
+    nu_new = solve(mass_new, mom)
+    column = solve(mass_new, ca.SX.eye(8)[:, nu_i])
+    nu_new = nu_new - nu_new[nu_i] / column[nu_i] * column
+    for m, i in enumerate(_NU):
+        elems[i] = nu_new[m]
+    elems[_NU[nu_i]] = 0.0
+    return ca.vertcat(*elems)
+
+
+_RAILS = ((5, 6, 0), (13, 7, 1))
+"""(state index of the position, index in ν of the rate, rail) of the longitudinal and the lateral rail."""
+PERIOD_IN = (("x", N_STATE), ("applied", 2), ("cmd", 2), ("forces", 2), ("rates", 2), ("speed", 1), ("fbar", 1),
+             ("current", 1), ("rail_max", 2), ("dt", 1))  # fmt: skip
+"""The period function's inputs and sizes: one row of :func:`period_batch`'s input (29 numbers)."""
+N_PERIOD_IN = sum(n for _, n in PERIOD_IN)
+N_PERIOD_OUT = N_STATE + 2
+
+
 @functools.lru_cache(maxsize=32)
-def _period(params: TowFish3DParams, n_substeps: int) -> Any:
+def _period(params: TowFish3DParams, n_substeps: int, solver: str = "ldl") -> Any:
     """One control period as one CasADi function (one call per env step): servo ramps, ``n_substeps`` RK4 sub-steps,
     after each the rail stops: a mass past a stop is put back on it and stopped by a perfectly plastic impact that
     keeps the momenta M(r) ν (body and the other rail); a mass resting on a stop is held by the constraint force in
     the sub-step. (x, applied (2), cmd (2), forces (2), rates (2), speed, fbar, current, rail_max (2), dt) ->
-    (x, hits (2))."""
+    (x, hits (2)). The interpreted form of :func:`period_batch`'s compiled loop (same operations)."""
     import casadi as ca
 
-    fns = _functions(params)
+    fns = _functions(params, solver)
     substep, mass_fn = fns["substep"], fns["mass"]
+    solve = _solver(ca, solver)
     x = ca.SX.sym("x", N_STATE)
     applied, cmd, forces, rates, rail = (ca.SX.sym(n, 2) for n in ("applied", "cmd", "forces", "rates", "rail_max"))
     vbar, fbar, current, dt = ca.SX.sym("speed"), ca.SX.sym("fbar"), ca.SX.sym("current"), ca.SX.sym("dt")
@@ -492,24 +579,161 @@ def _period(params: TowFish3DParams, n_substeps: int) -> Any:
         t0 = j * h
         ang = ca.vertcat(*(ca.horzcat(ramp(i, t0), ramp(i, t0 + 0.5 * h), ramp(i, t0 + h)) for i in range(2)))
         xs = substep(xs, ang, forces, vbar, fbar, current, rail, h)
-        for pos_i, nu_i, k in ((5, 6, 0), (13, 7, 1)):
+        for pos_i, nu_i, k in _RAILS:
             past = ca.fabs(xs[pos_i]) >= rail[k]
-            nu = ca.vertcat(*(xs[i] for i in _NU))
-            mom = ca.mtimes(mass_fn(ca.vertcat(xs[5], xs[13])), nu)
-            elems = [xs[i] for i in range(N_STATE)]
-            elems[pos_i] = ca.sign(xs[pos_i]) * rail[k]
-            mass_new = mass_fn(ca.vertcat(elems[5], elems[13]))
-            nu_new = ca.solve(mass_new, mom)
-            column = ca.solve(mass_new, ca.SX.eye(8)[:, nu_i])
-            nu_new = nu_new - nu_new[nu_i] / column[nu_i] * column
-            for m, i in enumerate(_NU):
-                elems[i] = nu_new[m]
-            elems[_NU[nu_i]] = 0.0
-            xs = ca.if_else(past, ca.vertcat(*elems), xs)
+            xs = ca.if_else(past, _impact(ca, mass_fn, solve, xs, rail[k], pos_i, nu_i), xs)
             hits[k] = ca.logic_or(hits[k], past)
     return ca.Function(
         "period3d", [x, applied, cmd, forces, rates, vbar, fbar, current, rail, dt], [xs, ca.vertcat(*hits)]
     )
+
+
+_C_LOOP = r"""
+static casadi_real towfish3d_ramp(casadi_real a0, casadi_real cmd, casadi_real rate, casadi_real t) {
+  casadi_real limit = rate * t, move = cmd - a0;
+  return a0 + (move > limit ? limit : move < -limit ? -limit : move);
+}
+
+/* n control periods, one per row: in (n, 29) = x, applied, cmd, forces, rates, speed, fbar, current, rail_max, dt;
+   out (n, 17) = x, hits. The loop of dynamics3d._period with the impacts evaluated only when a mass is past a stop. */
+CASADI_SYMBOL_EXPORT int towfish3d_period_batch(int n, int n_sub, const casadi_real* in, casadi_real* out) {
+  const casadi_real* arg[SZ_ARG]; casadi_real* res[SZ_RES]; casadi_int iw[SZ_IW + 1]; casadi_real w[SZ_W];
+  casadi_real xs[15], xn[15], ang[6], rail1;
+  int k, j, i, s, flag = 0;
+  for (k = 0; k < n; ++k) {
+    const casadi_real* a = in + 29 * (casadi_int)k;
+    casadi_real* o = out + 17 * (casadi_int)k;
+    casadi_real h = a[28] / n_sub;
+    o[15] = 0.0; o[16] = 0.0;
+    for (i = 0; i < 15; ++i) xs[i] = a[i];
+    for (j = 0; j < n_sub; ++j) {
+      casadi_real t0 = j * h;
+      for (i = 0; i < 2; ++i) {
+        ang[i] = towfish3d_ramp(a[15 + i], a[17 + i], a[21 + i], t0);
+        ang[2 + i] = towfish3d_ramp(a[15 + i], a[17 + i], a[21 + i], t0 + 0.5 * h);
+        ang[4 + i] = towfish3d_ramp(a[15 + i], a[17 + i], a[21 + i], t0 + h);
+      }
+      arg[0] = xs; arg[1] = ang; arg[2] = a + 19; arg[3] = a + 23; arg[4] = a + 24; arg[5] = a + 25;
+      arg[6] = a + 26; arg[7] = &h; res[0] = xn;
+      flag |= towfish3d_substep(arg, res, iw, w, 0);
+      for (i = 0; i < 15; ++i) xs[i] = xn[i];
+      for (s = 0; s < 2; ++s) {
+        if (fabs(xs[s ? 13 : 5]) >= a[26 + s]) {
+          rail1 = a[26 + s]; arg[0] = xs; arg[1] = &rail1; res[0] = xn;
+          flag |= (s ? towfish3d_impact_y : towfish3d_impact_x)(arg, res, iw, w, 0);
+          for (i = 0; i < 15; ++i) xs[i] = xn[i];
+          o[15 + s] = 1.0;
+        }
+      }
+    }
+    for (i = 0; i < 15; ++i) o[i] = xs[i];
+  }
+  return flag;
+}
+"""
+_COMPILER_FLAGS = ("-O2", "-fPIC", "-shared")
+
+
+def cache_dir() -> Path:
+    """Where the compiled period libraries are kept: ``towfish_env/physics/__pycache__/casadi`` (beside numba's
+    caches), or ``$XDG_CACHE_HOME/towfish`` (``~/.cache/towfish``) when the package folder is read-only."""
+    here = Path(__file__).resolve().parent / "__pycache__" / "casadi"
+    try:
+        here.mkdir(parents=True, exist_ok=True)
+        if os.access(here, os.W_OK):
+            return here
+    except OSError:
+        pass
+    user = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "towfish"
+    user.mkdir(parents=True, exist_ok=True)
+    return user
+
+
+def period_source(params: TowFish3DParams) -> str:
+    """The C source of :func:`period_batch`: CasADi's code for one RK4 sub-step (``cse``) and the two rail impacts,
+    and the loop over envs and sub-steps (``_C_LOOP``)."""
+    import casadi as ca
+
+    fns = _functions(params)
+    sub = fns["substep"]
+    substep = ca.Function("towfish3d_substep", sub.sx_in(), sub.call(sub.sx_in()), {"cse": True})
+    x, rail = ca.SX.sym("x", N_STATE), ca.SX.sym("rail")
+    solve = _solver(ca, "ldl")
+    impacts = [
+        ca.Function(f"towfish3d_impact_{name}", [x, rail], [_impact(ca, fns["mass"], solve, x, rail, pos_i, nu_i)],
+                    {"cse": True})
+        for name, (pos_i, nu_i, _) in zip("xy", _RAILS, strict=True)
+    ]  # fmt: skip
+    functions = [substep, *impacts]
+    gen = ca.CodeGenerator("towfish3d_period.c", {"with_header": False, "with_mem": False})
+    for f in functions:
+        gen.add(f)
+    sizes = {
+        "SZ_ARG": max(f.sz_arg() for f in functions),
+        "SZ_RES": max(f.sz_res() for f in functions),
+        "SZ_IW": max(f.sz_iw() for f in functions),
+        "SZ_W": max(f.sz_w() for f in functions),
+    }
+    defines = "".join(f"#define {k} {v}\n" for k, v in sizes.items())
+    return gen.dump() + "\n" + defines + _C_LOOP
+
+
+def _compiler() -> str | None:
+    return os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+
+
+@functools.lru_cache(maxsize=16)
+def _compiled(params: TowFish3DParams) -> Any:
+    """The compiled period loop for ``params`` (ctypes function), or None (with a one-line warning) when no C
+    compiler is found or compiling fails. Compiled once into ``cache_dir()``, keyed by the source's SHA-256."""
+    if os.environ.get("TOWFISH3D_COMPILE", "1") == "0":
+        return None
+    source = period_source(params)
+    compiler = _compiler()
+    key = hashlib.sha256((source + " ".join(_COMPILER_FLAGS)).encode()).hexdigest()[:20]
+    folder = cache_dir()
+    lib = folder / f"towfish3d_period_{key}.so"
+    if not lib.exists():
+        if compiler is None:
+            warnings.warn(
+                "TowFish3D: no C compiler (cc, gcc or $CC) found; stepping with CasADi's interpreter", stacklevel=3
+            )
+            return None
+        src = folder / f"towfish3d_period_{key}.c"
+        src.write_text(source)
+        tmp = folder / f"towfish3d_period_{key}.{os.getpid()}.so"
+        done = subprocess.run([compiler, *_COMPILER_FLAGS, str(src), "-o", str(tmp), "-lm"], capture_output=True)
+        if done.returncode != 0:
+            tail = done.stderr.decode(errors="replace").strip().splitlines()[-1:] or ["?"]
+            warnings.warn(f"TowFish3D: compiling the period failed ({tail[0]}); stepping with CasADi's interpreter",
+                          stacklevel=3)  # fmt: skip
+            return None
+        tmp.replace(lib)
+    fn = ctypes.CDLL(str(lib)).towfish3d_period_batch
+    fn.restype = ctypes.c_int
+    fn.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p]
+    return fn
+
+
+def period_batch(params: TowFish3DParams, rows: np.ndarray, n_substeps: int = 5, compiled: bool = True) -> np.ndarray:
+    """Control periods of many envs at once: ``rows`` (n, 29) as :data:`PERIOD_IN` -> (n, 17) (x, hits), by the
+    compiled C loop (``compiled`` and a C compiler found) or by CasADi's interpreter (:func:`_period`, row by row).
+    Both evaluate the same expressions (the compiled one with common subexpressions shared): equal to round-off."""
+    rows = np.ascontiguousarray(rows, dtype=float)
+    if rows.ndim != 2 or rows.shape[1] != N_PERIOD_IN:
+        raise ValueError(f"rows must have shape (n, {N_PERIOD_IN}), got {rows.shape}")
+    fn = _compiled(params) if compiled else None
+    out = np.empty((rows.shape[0], N_PERIOD_OUT))
+    if fn is not None:
+        fn(rows.shape[0], int(n_substeps), rows.ctypes.data, out.ctypes.data)
+        return out
+    period = _period(params, int(n_substeps))
+    cuts = np.cumsum([0] + [n for _, n in PERIOD_IN])
+    for k, row in enumerate(rows):
+        x_out, hits = period(*(row[a:b] for a, b in itertools.pairwise(cuts)))
+        out[k, :N_STATE] = np.asarray(x_out).reshape(-1)
+        out[k, N_STATE:] = np.asarray(hits).reshape(-1)
+    return out
 
 
 def step(
@@ -528,15 +752,47 @@ def step(
 
     ``u`` is already limited (angles and forces within their limits). Returns the state, the applied
     (δS, δR) at the end and whether each rail touched a stop."""
+    x_new, end, hits = step_batch(
+        params, limits, speed, _vector("x", x, N_STATE)[None], np.asarray(u, dtype=float).reshape(1, -1),
+        np.asarray(applied, dtype=float).reshape(1, 2), dt, n_substeps, current,
+    )  # fmt: skip
+    return x_new[0], (float(end[0, 0]), float(end[0, 1])), (bool(hits[0, 0]), bool(hits[0, 1]))
+
+
+def step_batch(
+    params: TowFish3DParams,
+    limits: TowFish3DLimits,
+    speed: float | np.ndarray,
+    x: np.ndarray,
+    u: np.ndarray,
+    applied: np.ndarray,
+    dt: float = 0.1,
+    n_substeps: int = 5,
+    current: float | np.ndarray = 0.0,
+    compiled: bool = True,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`step` for n envs in one call: ``x`` (n, 15), ``u`` (n, 4), ``applied`` (n, 2), ``speed`` and
+    ``current`` scalars or (n,). Returns the states (n, 15), the applied (δS, δR) (n, 2) and the stops hit (n, 2)."""
     lon = limits.longitudinal
-    rates = (math.radians(lon.fin_rate_deg_s), math.radians(limits.rudder_rate_deg_s))
-    rail = (float(lon.rail_max), float(limits.lateral_rail_max))
-    cmd = (float(u[0]), float(u[2]))
-    forces = (float(u[1]), float(u[3]))
-    x_out, hits = _period(params, int(n_substeps))(
-        _vector("x", x, N_STATE), applied, cmd, forces, rates, speed, params.tow_force(speed), current, rail, dt
-    )
-    x = np.asarray(x_out, dtype=float).reshape(-1)
-    hit = [bool(v) for v in np.asarray(hits).reshape(-1)]
-    end = (_ramp(applied[0], cmd[0], rates[0], dt), _ramp(applied[1], cmd[1], rates[1], dt))
-    return x, end, (hit[0], hit[1])
+    n = x.shape[0]
+    rates = np.array([math.radians(lon.fin_rate_deg_s), math.radians(limits.rudder_rate_deg_s)])
+    speed = np.broadcast_to(np.asarray(speed, dtype=float), (n,))
+    rows = np.empty((n, N_PERIOD_IN))
+    rows[:, :N_STATE] = x
+    rows[:, 15:17] = applied
+    rows[:, 17] = u[:, 0]
+    rows[:, 18] = u[:, 2]
+    rows[:, 19] = u[:, 1]
+    rows[:, 20] = u[:, 3]
+    rows[:, 21:23] = rates
+    rows[:, 23] = speed
+    rows[:, 24] = params.tow_force(speed)  # type: ignore[arg-type]  (elementwise)
+    rows[:, 25] = current
+    rows[:, 26] = float(lon.rail_max)
+    rows[:, 27] = float(limits.lateral_rail_max)
+    rows[:, 28] = dt
+    out = period_batch(params, rows, n_substeps, compiled)
+    move = rows[:, 17:19] - rows[:, 15:17]
+    limit = rates * dt
+    end = rows[:, 15:17] + np.where(move > limit, limit, np.where(move < -limit, -limit, move))
+    return out[:, :N_STATE], end, out[:, N_STATE:] != 0.0

@@ -1,0 +1,107 @@
+"""TowFish3D's compiled control period: the same trajectory as CasADi's interpreter on the original model (symbolic
+QR solve of M(r), both branches of every rail-stop test evaluated), the interpreter fallback without a compiler."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+import towfish_env  # noqa: F401  (registers TowFish3D-v0)
+from towfish_env.envs.towfish3d_v0 import TowFish3DEnv
+from towfish_env.physics import dynamics3d
+
+
+def stops_env() -> TowFish3DEnv:
+    """Kicks often, and lateral stops at 2 cm (the 200 N rail force holds the mass 4 cm out against its spring)."""
+    limits = dynamics3d.TowFish3DLimits(lateral_rail_max=0.02)
+    return TowFish3DEnv(speed=1.0, kick_rate=2.0, kick_std_deg_s=20.0, limits=limits)
+
+
+def episode(env: TowFish3DEnv, seed: int = 7, n: int = 120) -> tuple[np.ndarray, int]:
+    """States of a seeded episode under bang-bang actions (that drive a mass onto stops it can reach)."""
+    env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    states, stops = [env._x.copy()], 0
+    for k in range(n):
+        action = np.sign(np.sin(k / 6 + 0.3)) * rng.uniform(0.7, 1.0, env.action_space.shape)
+        _, _, terminated, _, info = env.step(action)
+        states.append(env._x.copy())
+        stops += info["rail_stop"] + info["lateral_rail_stop"]
+        if terminated:
+            break
+    return np.array(states), stops
+
+
+@pytest.mark.parametrize("with_stops", [False, True], ids=["default limits", "on the stops"])
+def test_compiled_period_matches_the_interpreted_qr_model_on_a_seeded_episode(monkeypatch, with_stops: bool) -> None:
+    """The default env (kicks, masses never at a stop) and one whose lateral mass rests on its stops most of the
+    time: the latter differed by 1e-4 between the two solves before a held mass's acceleration was set to exactly 0
+    (round-off flipped the stop test inside a sub-step)."""
+    make = stops_env if with_stops else lambda: TowFish3DEnv(speed=1.0, kick_rate=2.0, kick_std_deg_s=20.0)
+    assert dynamics3d._compiled(TowFish3DEnv().params) is not None, "no C compiler: the fast path is not tested"
+    fast, stops = episode(make())
+    original = dynamics3d._period  # cached per (params, n, solver)
+    monkeypatch.setattr(dynamics3d, "_compiled", lambda params: None)
+    monkeypatch.setattr(dynamics3d, "_period", lambda params, n: original(params, n, "qr"))
+    reference, _ = episode(make())
+    assert (stops > 20) if with_stops else (stops == 0)
+    assert fast.shape == reference.shape and fast.shape[0] > 100
+    assert np.max(np.abs(fast - reference)) <= 1e-9
+
+
+def test_ldl_solve_matches_numpy_on_the_mass_matrix() -> None:
+    import casadi as ca
+
+    params = TowFish3DEnv().params
+    r = ca.SX.sym("r", 2)
+    b = ca.SX.sym("b", 8, 3)
+    mass = dynamics3d._functions(params)["mass"](r)
+    fn = ca.Function("s", [r, b], [dynamics3d._spd_solve(ca, mass, b)])
+    rhs = np.random.default_rng(0).normal(size=(8, 3))
+    for rx, ry in ((0.0, 0.0), (0.1, -0.08), (-0.2, 0.15)):
+        want = np.linalg.solve(dynamics3d.mass_matrix(params, rx, ry), rhs)
+        assert np.allclose(np.asarray(fn([rx, ry], rhs)), want, rtol=1e-12, atol=1e-15)
+
+
+def test_batch_rows_equal_single_steps() -> None:
+    env = TowFish3DEnv()
+    params, limits = env.params, env.limits
+    rng = np.random.default_rng(1)
+    high = env.model.input_limits(limits)
+    x = np.zeros((6, dynamics3d.N_STATE))
+    x[:, [8, 9]] = rng.uniform(-0.3, 0.3, (6, 2))
+    u = rng.uniform(-1.0, 1.0, (6, 4)) * high
+    applied = rng.uniform(-0.2, 0.2, (6, 2))
+    speeds = np.linspace(0.5, 3.0, 6)
+    xb, endb, hitsb = dynamics3d.step_batch(params, limits, speeds, x, u, applied)
+    for k in range(6):
+        xs, end, hits = dynamics3d.step(params, limits, speeds[k], x[k], u[k], tuple(applied[k]))
+        assert np.array_equal(xs, xb[k]) and np.array_equal(end, endb[k]) and hits == tuple(hitsb[k])
+
+
+def test_no_compiler_warns_once_and_steps_with_the_interpreter(monkeypatch, tmp_path) -> None:
+    params = TowFish3DEnv(speed=1.0).params
+    monkeypatch.setattr(dynamics3d, "_compiler", lambda: None)
+    monkeypatch.setattr(dynamics3d, "cache_dir", lambda: tmp_path)
+    dynamics3d._compiled.cache_clear()
+    try:
+        with pytest.warns(UserWarning, match="no C compiler"):
+            assert dynamics3d._compiled(params) is None
+        x0 = np.zeros(dynamics3d.N_STATE)
+        x0[9] = 0.2
+        u = np.array([0.1, 50.0, -0.2, 80.0])
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # the answer (None) is kept: no second warning
+            interpreted = dynamics3d.step(params, dynamics3d.TowFish3DLimits(), 1.0, x0, u)[0]
+    finally:
+        dynamics3d._compiled.cache_clear()
+    compiled = dynamics3d.step(params, dynamics3d.TowFish3DLimits(), 1.0, x0, u)[0]
+    assert np.max(np.abs(interpreted - compiled)) <= 1e-12
+    assert interpreted[9] != 0.2
+
+
+def test_bad_rows_are_refused() -> None:
+    with pytest.raises(ValueError, match="rows must have shape"):
+        dynamics3d.period_batch(TowFish3DEnv().params, np.zeros((3, 28)))
