@@ -83,21 +83,22 @@ def test_batch_rows_equal_single_steps() -> None:
 
 def test_no_compiler_warns_once_and_steps_with_the_interpreter(monkeypatch, tmp_path) -> None:
     params = TowFish3DEnv(speed=1.0).params
+    x0 = np.zeros(dynamics3d.N_STATE)
+    x0[9] = 0.2
+    u = np.array([0.1, 50.0, -0.2, 80.0])
+    assert dynamics3d._compiled(params) is not None
+    compiled = dynamics3d.step(params, dynamics3d.TowFish3DLimits(), 1.0, x0, u)[0]
     monkeypatch.setattr(dynamics3d, "_compiler", lambda: None)
     monkeypatch.setattr(dynamics3d, "cache_dir", lambda: tmp_path)
     dynamics3d._compiled.cache_clear()
     try:
         with pytest.warns(UserWarning, match="no C compiler"):
             assert dynamics3d._compiled(params) is None
-        x0 = np.zeros(dynamics3d.N_STATE)
-        x0[9] = 0.2
-        u = np.array([0.1, 50.0, -0.2, 80.0])
         with warnings.catch_warnings():
             warnings.simplefilter("error")  # the answer (None) is kept: no second warning
             interpreted = dynamics3d.step(params, dynamics3d.TowFish3DLimits(), 1.0, x0, u)[0]
     finally:
         dynamics3d._compiled.cache_clear()
-    compiled = dynamics3d.step(params, dynamics3d.TowFish3DLimits(), 1.0, x0, u)[0]
     assert np.max(np.abs(interpreted - compiled)) <= 1e-12
     assert interpreted[9] != 0.2
 
@@ -105,3 +106,40 @@ def test_no_compiler_warns_once_and_steps_with_the_interpreter(monkeypatch, tmp_
 def test_bad_rows_are_refused() -> None:
     with pytest.raises(ValueError, match="rows must have shape"):
         dynamics3d.period_batch(TowFish3DEnv().params, np.zeros((3, 28)))
+
+
+@pytest.mark.parametrize("mode", ["NextStep", "SameStep"])
+def test_vector_env_reproduces_sync_vector_env_of_single_envs(mode: str) -> None:
+    import gymnasium as gym
+
+    kwargs = {"speed": 1.0, "kick_rate": 3.0, "actuators": "lateral", "max_episode_steps": 7, "autoreset_mode": mode}
+    native = gym.make_vec("TowFish3D-v0", num_envs=3, vectorization_mode="vector_entry_point", **kwargs)
+    sync = gym.make_vec("TowFish3D-v0", num_envs=3, vectorization_mode="sync", vector_kwargs={"autoreset_mode": mode},
+                        **{k: v for k, v in kwargs.items() if k != "autoreset_mode"})  # fmt: skip
+    assert type(native.unwrapped).__name__ == "TowFish3DVectorEnv"
+    obs_a, _ = native.reset(seed=5)
+    obs_b, _ = sync.reset(seed=5)
+    assert np.array_equal(obs_a, obs_b)
+    rng = np.random.default_rng(0)
+    dones = 0
+    for _ in range(16):
+        action = rng.uniform(-1.0, 1.0, native.action_space.shape)
+        a, b = native.step(action), sync.step(action)
+        for got, want in zip(a[:4], b[:4], strict=True):
+            assert np.array_equal(got, want)
+        assert np.array_equal(a[4]["yaw_deg"], b[4]["yaw_deg"]) and np.array_equal(a[4]["cost"], b[4]["cost"])
+        dones += int(np.sum(a[3]))
+    assert dones >= 3  # the time limit ended episodes and the autoreset ran
+
+
+def test_vector_env_refuses_bad_actions_without_changing_state() -> None:
+    import gymnasium as gym
+
+    env = gym.make_vec("TowFish3D-v0", num_envs=2, vectorization_mode="vector_entry_point", speed=1.0)
+    env.reset(seed=0)
+    before = env.unwrapped.states
+    with pytest.raises(ValueError, match=r"actions\[1\]"):
+        env.step(np.array([[0.0, 0.0, 0.0, 0.0], [0.0, np.nan, 0.0, 0.0]]))
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.zeros((3, 4)))
+    assert np.array_equal(env.unwrapped.states, before)

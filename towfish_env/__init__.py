@@ -33,7 +33,7 @@ ENVS = {
         {},
     ),
     # the 6-DOF fish with a rudder and a lateral moving mass (towfish_env.physics.dynamics3d)
-    "TowFish3D-v0": ("envs.towfish3d_v0:TowFish3DEnv", None, {}),
+    "TowFish3D-v0": ("envs.towfish3d_v0:TowFish3DEnv", "envs.towfish3d_v0:TowFish3DVectorEnv", {}),
     # the toy pitch-only model on the generic env of towfish_env.models
     "TowFishPitch-v0": ("models.env:ModelEnv", None, {"model": "pitch"}),
 }

@@ -65,13 +65,17 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.error import ResetNeeded
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
 
 from towfish_env.models.towfish3d import TOWFISH3D
 from towfish_env.physics import dynamics3d
 from towfish_env.physics.dynamics3d_params import TowFish3DLimits, TowFish3DParams
-from towfish_env.physics.parameters import check_range
+from towfish_env.physics.parameters import SPEED_HALF, SPEED_MID, check_range
 
-__all__ = ["OBS_HIGH", "TowFish3DEnv"]
+__all__ = ["OBS_HIGH", "TowFish3DEnv", "TowFish3DVectorEnv"]
 
 DT = 0.1
 """Control period (s)."""
@@ -134,6 +138,10 @@ class TowFish3DEnv(gym.Env):
         self.observation_space = spaces.Box(-OBS_HIGH, OBS_HIGH, dtype=np.float32)
         self._q = np.asarray(model.default_q, dtype=float)
         self._r = np.asarray(model.default_r, dtype=float)
+        self._tx = model.state_scale(self.params, self.speed)
+        self._tu = model.input_scale(self.params, self.speed)
+        self._dt_nd = DT / model.time_scale(self.params, self.speed)
+        self._high = model.input_limits(self.limits)
         self._x = np.zeros(dynamics3d.N_STATE)
         self._u = np.zeros(dynamics3d.N_INPUT)
         self._applied = (0.0, 0.0)
@@ -144,8 +152,8 @@ class TowFish3DEnv(gym.Env):
         return np.array([self._applied[0], self._u[1], self._applied[1], self._u[3]])
 
     def _obs(self) -> np.ndarray:
-        obs = self.model.encode_obs(self.params, self.limits, self.speed, self._x, self._applied_inputs())
-        return np.clip(np.nan_to_num(obs), -OBS_HIGH, OBS_HIGH)
+        raw = encode(self._x[None], np.asarray(self._applied)[None], self._tx, self._high, self.speed)[0]
+        return np.clip(np.nan_to_num(raw), -OBS_HIGH, OBS_HIGH)
 
     def _info(self, cost: float, hits: tuple[bool, bool] = (False, False)) -> dict[str, Any]:
         x = self._x
@@ -206,27 +214,261 @@ class TowFish3DEnv(gym.Env):
         a = np.asarray(action, dtype=float).reshape(-1)
         if a.shape != self.action_space.shape or not np.all(np.isfinite(a)):
             raise ValueError(f"action must be {self.action_space.shape[0]} finite values in [-1, 1], got {action!r}")
-        u = np.zeros(dynamics3d.N_INPUT)
-        u[self.cols] = np.clip(a, -1.0, 1.0) * self._scale
-        x = self.model.step(
-            self.params, self.limits, self.speed, self._x, u, DT, self.n_substeps, self._applied, self._current_now()
-        )
-        applied, hits = self.model.last_applied, self.model.last_hits
-        finite = bool(np.all(np.isfinite(x)))
-        if not finite:  # keep the last finite state: no NaN leaves the env
-            x, applied = self._x, self._applied
-        if finite and self.kick_rate > 0.0 and self.np_random.random() < -math.expm1(-self.kick_rate * DT):
-            roll_jump, yaw_jump = self.np_random.normal(0.0, self.kick_std, size=2)
-            x = dynamics3d.kick(self.params, x, roll_rate=float(roll_jump), yaw_rate=float(yaw_jump))
-        self._x, self._u, self._applied = x, u, applied
+        u = np.zeros((1, dynamics3d.N_INPUT))
+        u[0, self.cols] = np.clip(a, -1.0, 1.0) * self._scale
+        xs, applied, hits = dynamics3d.step_batch(
+            self.params, self.limits, self.speed, self._x[None], u, np.asarray(self._applied)[None], DT,
+            self.n_substeps, self._current_now(),
+        )  # fmt: skip
+        x, applied, finite = advance(self, self.np_random, self._x, self._applied, xs[0], applied[0])
+        self._x, self._u, self._applied = x, u[0], applied
         self._t += DT
-        xt = x * self.model.state_scale(self.params, self.speed)
-        ut = self._applied_inputs() * self.model.input_scale(self.params, self.speed)
-        dt_nd = DT / self.model.time_scale(self.params, self.speed)
-        cost = 0.5 * float(xt @ (self._q * xt) + ut @ (self._r * ut)) * dt_nd
-        raw = self.model.encode_obs(self.params, self.limits, self.speed, x, self._applied_inputs())
-        terminated = bool(not finite or not np.all(np.isfinite(raw)) or np.any(np.abs(raw) > OBS_HIGH))
-        if not math.isfinite(cost):
-            cost, terminated = 0.0, True
-        reward = -cost - (self.failure_penalty if terminated else 0.0)
-        return self._obs(), float(reward), terminated, False, self._info(cost, hits)
+        raw, cost, terminated = outcome(self, x[None], np.asarray(applied)[None], u, np.array([finite]))
+        reward = -cost[0] - (self.failure_penalty if terminated[0] else 0.0)
+        hits_row = (bool(hits[0, 0]), bool(hits[0, 1]))
+        return (
+            np.clip(np.nan_to_num(raw[0]), -OBS_HIGH, OBS_HIGH),
+            float(reward),
+            bool(terminated[0]),
+            False,
+            (self._info(float(cost[0]), hits_row)),
+        )
+
+
+def encode(x: np.ndarray, applied: np.ndarray, tx: np.ndarray, high: np.ndarray, speed: Any) -> np.ndarray:
+    """Observations (n, 18) float32 of states ``x`` (n, 15) and applied (δS, δR) ``applied`` (n, 2): the model's
+    :meth:`~towfish_env.models.towfish3d.TowFish3DModel.encode_obs`, row-wise (before clipping to the box)."""
+    n = x.shape[0]
+    out = np.empty((n, dynamics3d.N_STATE + 3))
+    out[:, : dynamics3d.N_STATE] = x * tx
+    out[:, 15] = applied[:, 0] / high[0]
+    out[:, 16] = applied[:, 1] / high[2]
+    out[:, 17] = (np.asarray(speed, dtype=float) - SPEED_MID) / SPEED_HALF
+    return out.astype(np.float32)
+
+
+def advance(env: TowFish3DEnv, rng: np.random.Generator, x_old, applied_old, x_new, applied_new):
+    """One env's state after the period: the last finite one if the step was not finite (no NaN leaves the env),
+    then a Poisson roll and yaw kick drawn from ``rng`` (the env's generator). Returns (x, applied, finite)."""
+    if not np.all(np.isfinite(x_new)):
+        return x_old, applied_old, False
+    x, applied = x_new, (float(applied_new[0]), float(applied_new[1]))
+    if env.kick_rate > 0.0 and rng.random() < -math.expm1(-env.kick_rate * DT):
+        roll_jump, yaw_jump = rng.normal(0.0, env.kick_std, size=2)
+        x = dynamics3d.kick(env.params, x, roll_rate=float(roll_jump), yaw_rate=float(yaw_jump))
+    return x, applied, True
+
+
+def outcome(env: TowFish3DEnv, x: np.ndarray, applied: np.ndarray, u: np.ndarray, stepped: np.ndarray):
+    """(raw observations, costs, terminated) of rows ``x`` (n, 15) after a step with applied (δS, δR) ``applied``
+    and commands ``u`` (n, 4): the cost on the state at the end of the step and the applied inputs; terminated
+    when the step was not finite (``stepped`` False), the observation is not finite or leaves its box, or the cost
+    is not finite."""
+    inputs = np.column_stack([applied[:, 0], u[:, 1], applied[:, 1], u[:, 3]])
+    xt = x * env._tx
+    ut = inputs * env._tu
+    cost = 0.5 * (np.sum(env._q * xt * xt, axis=1) + np.sum(env._r * ut * ut, axis=1)) * env._dt_nd
+    raw = encode(x, applied, env._tx, env._high, env.speed)
+    finite = stepped & np.all(np.isfinite(x), axis=1) & np.all(np.isfinite(raw), axis=1)
+    terminated = ~finite | np.any(np.abs(raw) > OBS_HIGH, axis=1) | ~np.isfinite(cost)
+    cost = np.where(np.isfinite(cost), cost, 0.0)
+    return raw, cost, terminated
+
+
+class TowFish3DVectorEnv(VectorEnv):
+    """N TowFish3D-v0 envs stepped by one call of the compiled period loop (:func:`dynamics3d.step_batch`).
+
+    ``gym.make_vec("TowFish3D-v0", num_envs=N, vectorization_mode="vector_entry_point", **kwargs)`` returns it: N
+    :class:`TowFish3DEnv` with ``gym.make``'s time limit, same observations, rewards, info and kicks; env i owns
+    the generator of a single env reset with ``seed + i`` and draws from it as that env does.
+    ``autoreset_mode``: ``NEXT_STEP`` (default, as gymnasium's ``SyncVectorEnv``), ``SAME_STEP`` (the done step
+    returns the reset observation, the last one in ``info["final_obs"]``) or ``DISABLED`` (reset finished envs with
+    ``options={"reset_mask": done}``). ``max_episode_steps``: 600 (the registration's), None for none.
+    """
+
+    metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        max_episode_steps: int | None = 600,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        **env_kwargs: Any,
+    ) -> None:
+        check_range("num_envs", num_envs, 1, 1e7, integer=True)
+        if max_episode_steps is not None:
+            check_range("max_episode_steps", max_episode_steps, 1, 1e12, integer=True)
+        try:
+            mode = AutoresetMode(autoreset_mode)
+        except ValueError:
+            allowed = [m.value for m in AutoresetMode]
+            raise ValueError(f"autoreset_mode={autoreset_mode!r} is not allowed; choose one of {allowed}") from None
+        self.template = TowFish3DEnv(**env_kwargs)
+        self.num_envs = int(num_envs)
+        self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
+        self.autoreset_mode = mode
+        self.metadata = {**type(self).metadata, "autoreset_mode": mode}
+        self.render_mode = None
+        self.single_observation_space = self.template.observation_space
+        self.single_action_space = self.template.action_space
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        n = self.num_envs
+        self._x = np.zeros((n, dynamics3d.N_STATE))
+        self._u = np.zeros((n, dynamics3d.N_INPUT))
+        self._applied = np.zeros((n, 2))
+        self._t = np.zeros(n)
+        self._steps = np.zeros(n, dtype=np.int64)
+        self._obs = np.zeros((n, OBS_HIGH.shape[0]), dtype=np.float32)
+        self._cost = np.zeros(n)
+        self._hits = np.zeros((n, 2), dtype=bool)
+        self._done = np.zeros(n, dtype=bool)
+        self._ready = np.zeros(n, dtype=bool)
+        self._rngs: list[np.random.Generator | None] = [None] * n
+
+    @property
+    def states(self) -> np.ndarray:
+        """Physical states x (N, 15) (copy)."""
+        return self._x.copy()
+
+    def _reset_rows(self, rows: np.ndarray, options: dict[str, Any]) -> None:
+        env = self.template
+        for e in rows:
+            if self._rngs[e] is None:
+                self._rngs[e], _ = seeding.np_random(None)
+            env._np_random = self._rngs[e]
+            env.reset(options=options)  # validates the options, draws the start from env e's generator
+            self._x[e], self._applied[e], self._u[e] = env._x, env._applied, env._u
+        self._t[rows] = 0.0
+        self._steps[rows] = 0
+        self._cost[rows] = 0.0
+        self._hits[rows] = False
+        self._done[rows] = False
+        self._obs[rows] = self._observe(rows)
+
+    def _observe(self, rows: np.ndarray) -> np.ndarray:
+        env = self.template
+        raw = encode(self._x[rows], self._applied[rows], env._tx, env._high, env.speed)
+        return np.clip(np.nan_to_num(raw), -OBS_HIGH, OBS_HIGH)
+
+    def reset(
+        self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Reset all envs (or ``options["reset_mask"]``); ``seed`` int: env i gets ``seed + i``."""
+        n = self.num_envs
+        options = dict(options or {})
+        mask = options.pop("reset_mask", None)
+        if mask is None:
+            mask = np.ones(n, dtype=bool)
+        elif not isinstance(mask, np.ndarray) or mask.dtype != np.bool_ or mask.shape != (n,):
+            raise TypeError(f"options['reset_mask'] must be a numpy bool array of shape ({n},), got {mask!r}")
+        if seed is None:
+            seeds: list[int | None] = [None] * n
+        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            seeds = [int(seed) + i for i in range(n)]
+        elif isinstance(seed, (list, tuple)) and len(seed) == n:
+            seeds = list(seed)
+        else:
+            raise TypeError(f"seed must be an int, a list of num_envs={n} ints/None or None, got {seed!r}")
+        rows = np.flatnonzero(mask)
+        self.template._np_random = np.random.default_rng(0)  # a throwaway generator: no env's draws
+        TowFish3DEnv.reset(self.template, options=options)  # refuse bad options before any env changes
+        for e in rows:
+            if seeds[e] is not None:
+                self._rngs[e], _ = seeding.np_random(seeds[e])
+        self._reset_rows(rows, options)
+        self._ready[rows] = True
+        return self._obs.copy(), self._infos(rows)
+
+    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """Step all envs with ``actions`` (N, n_act) in [-1, 1]."""
+        if not self._ready.all():
+            raise ResetNeeded("call reset() before step() (every env must have been reset once)")
+        a = np.asarray(actions, dtype=float)
+        if a.shape != self.action_space.shape:
+            raise ValueError(f"actions must have shape {self.action_space.shape}, got {np.shape(actions)}")
+        bad = np.flatnonzero(~np.all(np.isfinite(a), axis=1))
+        if bad.size:
+            raise ValueError(f"actions[{bad[0]}] contains NaN or inf: {a[bad[0]]!r}")
+        if self.autoreset_mode == AutoresetMode.DISABLED and self._done.any():
+            raise ResetNeeded(
+                f"envs {np.flatnonzero(self._done).tolist()} finished; with autoreset_mode=DISABLED reset them "
+                "with reset(options={'reset_mask': ...}) before the next step"
+            )
+        resetting = self._done.copy() if self.autoreset_mode == AutoresetMode.NEXT_STEP else np.zeros_like(self._done)
+        if resetting.any():
+            self._reset_rows(np.flatnonzero(resetting), {})
+        rows = np.flatnonzero(~resetting)
+        env = self.template
+        u = np.zeros((rows.size, dynamics3d.N_INPUT))
+        u[:, env.cols] = np.clip(a[rows], -1.0, 1.0) * env._scale
+        current = np.where(self._t[rows] >= env.current_time, env.current, 0.0)
+        xs, applied, hits = dynamics3d.step_batch(
+            env.params, env.limits, env.speed, self._x[rows], u, self._applied[rows], DT, env.n_substeps, current
+        )
+        finite = np.ones(rows.size, dtype=bool)
+        for j, e in enumerate(rows):
+            if env.kick_rate > 0.0 or not np.all(np.isfinite(xs[j])):
+                xs[j], applied_j, finite[j] = advance(
+                    env, self._rngs[e], self._x[e], self._applied[e], xs[j], applied[j]
+                )
+                applied[j] = applied_j
+        self._x[rows], self._applied[rows], self._u[rows], self._hits[rows] = xs, applied, u, hits
+        self._t[rows] += DT
+        self._steps[rows] += 1
+        raw, cost, term = outcome(env, xs, applied, u, finite)
+        self._cost[rows] = cost
+        self._obs[rows] = np.clip(np.nan_to_num(raw), -OBS_HIGH, OBS_HIGH)
+        terminated = np.zeros(self.num_envs, dtype=bool)
+        terminated[rows] = term
+        rewards = np.zeros(self.num_envs)
+        rewards[rows] = -cost - np.where(term, env.failure_penalty, 0.0)
+        truncated = np.zeros(self.num_envs, dtype=bool)
+        if self.max_episode_steps is not None:
+            truncated[rows] = self._steps[rows] >= self.max_episode_steps
+        done = terminated | truncated
+        if self.autoreset_mode != AutoresetMode.SAME_STEP:
+            self._done = done
+            return self._obs.copy(), rewards, terminated, truncated, self._infos(np.arange(self.num_envs))
+        infos: dict[str, Any] = {}
+        if done.any():
+            ended = np.flatnonzero(done)
+            final_obs = np.full(self.num_envs, None, dtype=object)
+            for e in ended:
+                final_obs[e] = self._obs[e].copy()
+            infos["final_obs"], infos["_final_obs"] = final_obs, done.copy()
+            infos["final_info"], infos["_final_info"] = self._infos(ended), done.copy()
+            self._reset_rows(ended, {})
+        infos.update(self._infos(np.arange(self.num_envs)))
+        return self._obs.copy(), rewards, terminated, truncated, infos
+
+    def _infos(self, rows: np.ndarray) -> dict[str, Any]:
+        """SyncVectorEnv-style info: per key an (N,) array and its ``_key`` mask (``rows`` set)."""
+        n, env = self.num_envs, self.template
+        mask = np.zeros(n, dtype=bool)
+        mask[rows] = True
+        x, lon = self._x, self.template.limits.longitudinal
+        values = {
+            "cost": self._cost,
+            "depth_m": x[:, 0],
+            "theta_deg": np.degrees(x[:, 1]),
+            "y_m": x[:, 7],
+            "roll_deg": np.degrees(x[:, 8]),
+            "yaw_deg": np.degrees(x[:, 9]),
+            "delta_s_deg": np.degrees(self._applied[:, 0]),
+            "delta_r_deg": np.degrees(self._applied[:, 1]),
+            "u_x_N": self._u[:, 1],
+            "u_y_N": self._u[:, 3],
+            "rx_m": x[:, 5],
+            "ry_m": x[:, 13],
+            "fin_saturated": np.abs(self._applied[:, 0]) >= math.radians(lon.fin_max_deg) * (1 - 1e-9),
+            "rudder_saturated": np.abs(self._applied[:, 1]) >= math.radians(env.limits.rudder_max_deg) * (1 - 1e-9),
+            "rail_stop": self._hits[:, 0],
+            "lateral_rail_stop": self._hits[:, 1],
+            "current_m_s": np.where(self._t >= env.current_time, env.current, 0.0),
+        }
+        infos: dict[str, Any] = {}
+        for key, value in values.items():
+            array = np.where(mask, value, 0).astype(value.dtype)
+            infos[key], infos[f"_{key}"] = array, mask.copy()
+        return infos
