@@ -3,7 +3,7 @@
     python benchmarks/towfish3d_lateral.py --eigen   # modes at 0.5 and 3 m/s, passive stability finding
     python benchmarks/towfish3d_lateral.py --lqr     # 15° yaw and 10° roll starts, with and without the lateral mass
     python benchmarks/towfish3d_lateral.py --slew    # the clipped 3 m/s yaw loop: angle limit vs slew-rate limit
-    python benchmarks/towfish3d_lateral.py --step-time  # µs per single-env step, TowFish3D-v0 vs TowFish-v1
+    python benchmarks/towfish3d_lateral.py --step-time  # µs per env step, single and N = 256, vs TowFish-v1
 
 Both print markdown tables (the numbers of docs/towfish3d.md). The LQR part designs, with python-control on the
 nondimensional lateral block (``control.lqr``), an independent lateral regulator for the rudder alone and for
@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import math
+from typing import Any
 
 import numpy as np
 
@@ -138,8 +139,9 @@ def print_slew() -> None:
         print(f"| {max_deg:g} | {rate:g} | {math.degrees(max(tail)):.3g} |")
 
 
-def print_step_time(rounds: int = 5, steps: int = 200) -> None:
-    """µs per env step of TowFish3D-v0 and TowFish-v1 (single envs, zero action), interleaved rounds, median."""
+def print_step_time(rounds: int = 5, steps: int = 200, num_envs: int = 256, vector_steps: int = 20) -> None:
+    """µs per env step of TowFish3D-v0 and TowFish-v1 (zero action, speed 1 m/s), single envs and the natively
+    batched vector envs at ``num_envs``, all four interleaved round by round; median of the rounds."""
     import os
     import time
 
@@ -147,22 +149,36 @@ def print_step_time(rounds: int = 5, steps: int = 200) -> None:
 
     import towfish_env  # noqa: F401  (registers the envs)
 
-    envs = {name: gym.make(name, speed=1.0).unwrapped for name in ("TowFish3D-v0", "TowFish-v1")}
-    times: dict[str, list[float]] = {name: [] for name in envs}
-    for env in envs.values():
+    names = ("TowFish3D-v0", "TowFish-v1")
+    cases: dict[str, tuple[Any, int, int]] = {}
+    for name in names:
+        cases[f"{name} single"] = (gym.make(name, speed=1.0).unwrapped, 1, steps)
+    for name in names:
+        vec = gym.make_vec(name, num_envs=num_envs, vectorization_mode="vector_entry_point", speed=1.0)
+        cases[f"{name} N={num_envs}"] = (vec, num_envs, vector_steps)
+    times: dict[str, list[float]] = {case: [] for case in cases}
+    for env, _n, _k in cases.values():
         env.reset(seed=0)
         env.step(np.zeros(env.action_space.shape))  # compile / build once
+    load = [os.getloadavg()[0]]
     for _ in range(rounds):
-        for name, env in envs.items():
+        for case, (env, n, k) in cases.items():
             env.reset(seed=0)
             action = np.zeros(env.action_space.shape)
             start = time.perf_counter()
-            for _ in range(steps):
+            for _ in range(k):
                 env.step(action)
-            times[name].append((time.perf_counter() - start) / steps * 1e6)
-    print(f"load average {os.getloadavg()[0]:.2f}; {rounds} interleaved rounds of {steps} steps, median")
-    for name, t in times.items():
-        print(f"{name}: {np.median(t):.0f} µs per step (rounds: {', '.join(f'{v:.0f}' for v in t)})")
+            times[case].append((time.perf_counter() - start) / (k * n) * 1e6)
+        load.append(os.getloadavg()[0])
+    print(
+        f"load average (1 min) {min(load):.2f} to {max(load):.2f}; {rounds} interleaved rounds, median µs per env step"
+    )
+    print("\n| case | µs per env step | rounds |\n|---|---:|---|")
+    for case, t in times.items():
+        print(f"| {case} | {np.median(t):.2f} | {', '.join(f'{v:.2f}' for v in t)} |")
+    for label in ("single", f"N={num_envs}"):
+        ratio = np.median(times[f"TowFish3D-v0 {label}"]) / np.median(times[f"TowFish-v1 {label}"])
+        print(f"\nTowFish3D-v0 / TowFish-v1, {label}: {ratio:.2f}x")
 
 
 def main() -> None:
@@ -170,7 +186,7 @@ def main() -> None:
     parser.add_argument("--eigen", action="store_true", help="open-loop lateral-directional modes")
     parser.add_argument("--lqr", action="store_true", help="the lateral LQR's responses to a yaw and a roll start")
     parser.add_argument("--slew", action="store_true", help="the 3 m/s yaw limit cycle: angle vs slew-rate limit")
-    parser.add_argument("--step-time", action="store_true", help="µs per single-env step vs TowFish-v1")
+    parser.add_argument("--step-time", action="store_true", help="µs per env step, single and N=256, vs TowFish-v1")
     args = parser.parse_args()
     if args.eigen:
         print_eigen()

@@ -406,13 +406,17 @@ class TowFish3DVectorEnv(VectorEnv):
         xs, applied, hits = dynamics3d.step_batch(
             env.params, env.limits, env.speed, self._x[rows], u, self._applied[rows], DT, env.n_substeps, current
         )
-        finite = np.ones(rows.size, dtype=bool)
-        for j, e in enumerate(rows):
-            if env.kick_rate > 0.0 or not np.all(np.isfinite(xs[j])):
-                xs[j], applied_j, finite[j] = advance(
-                    env, self._rngs[e], self._x[e], self._applied[e], xs[j], applied[j]
-                )
-                applied[j] = applied_j
+        finite = np.all(np.isfinite(xs), axis=1)
+        if not finite.all():  # keep the last finite state: no NaN leaves the env
+            xs[~finite], applied[~finite] = self._x[rows][~finite], self._applied[rows][~finite]
+        if env.kick_rate > 0.0:  # each env draws from its own generator, as the single env (advance)
+            p_kick = -math.expm1(-env.kick_rate * DT)
+            rngs = self._rngs
+            for j in np.flatnonzero(finite):
+                rng = rngs[rows[j]]
+                if rng.random() < p_kick:
+                    roll_jump, yaw_jump = rng.normal(0.0, env.kick_std, size=2)
+                    xs[j] = dynamics3d.kick(env.params, xs[j], roll_rate=float(roll_jump), yaw_rate=float(yaw_jump))
         self._x[rows], self._applied[rows], self._u[rows], self._hits[rows] = xs, applied, u, hits
         self._t[rows] += DT
         self._steps[rows] += 1

@@ -159,9 +159,9 @@ def _fin(ca, rho, area, cla, cd0, eps, u, normal, angle):
     speed2 = u * u + normal * normal
     speed = ca.sqrt(speed2 + 1e-300)
     # angle of attack: the paper's atan2 in forward flow; in reversed flow (u < 0) the angle to the stream arriving at
-    # the trailing edge, atan(normal/u) in (−π/2, π/2), so zero normal velocity gives zero lift (mirror symmetric)
-    u_rev = ca.if_else(u < 0.0, u, -1.0)
-    alpha = ca.if_else(u < 0.0, ca.atan(normal / u_rev), ca.atan2(normal, u))
+    # the trailing edge, atan(normal/u) = atan2(−normal, −u) in (−π/2, π/2), so zero normal velocity gives zero lift
+    # (mirror symmetric); one atan2 for both cases (the exact same operation in forward flow)
+    alpha = ca.atan2(ca.if_else(u < 0.0, -normal, normal), ca.fabs(u))
     cl = cla * (alpha + angle)
     qs = 0.5 * rho * speed2 * area
     drag = -(cd0 + eps * cl * cl) * qs
@@ -631,7 +631,8 @@ CASADI_SYMBOL_EXPORT int towfish3d_period_batch(int n, int n_sub, const casadi_r
   return flag;
 }
 """
-_COMPILER_FLAGS = ("-O2", "-fPIC", "-shared")
+_COMPILER_FLAGS = ("-O3", "-fno-math-errno", "-fPIC", "-shared")
+"""No fast-math: the same IEEE operations as the interpreter (``-fno-math-errno`` only drops errno, so sqrt inlines)."""
 
 
 def cache_dir() -> Path:
