@@ -411,12 +411,15 @@ class TowFish3DVectorEnv(VectorEnv):
             xs[~finite], applied[~finite] = self._x[rows][~finite], self._applied[rows][~finite]
         if env.kick_rate > 0.0:  # each env draws from its own generator, as the single env (advance)
             p_kick = -math.expm1(-env.kick_rate * DT)
-            rngs = self._rngs
-            for j in np.flatnonzero(finite):
-                rng = rngs[rows[j]]
+            rngs, kicked, jumps = self._rngs, [], []
+            for j, e in zip(np.flatnonzero(finite).tolist(), rows[finite].tolist(), strict=True):
+                rng = rngs[e]
                 if rng.random() < p_kick:
-                    roll_jump, yaw_jump = rng.normal(0.0, env.kick_std, size=2)
-                    xs[j] = dynamics3d.kick(env.params, xs[j], roll_rate=float(roll_jump), yaw_rate=float(yaw_jump))
+                    kicked.append(j)
+                    jumps.append(rng.normal(0.0, env.kick_std, size=2))
+            if kicked:
+                jump = np.array(jumps)
+                xs[kicked] = dynamics3d.kick_batch(env.params, xs[kicked], jump[:, 0], jump[:, 1])
         self._x[rows], self._applied[rows], self._u[rows], self._hits[rows] = xs, applied, u, hits
         self._t[rows] += DT
         self._steps[rows] += 1

@@ -110,6 +110,7 @@ __all__ = [
     "casadi_rhs_function",
     "energy",
     "kick",
+    "kick_batch",
     "linearize",
     "mass_matrix",
     "rhs",
@@ -510,12 +511,20 @@ def energy(params: TowFish3DParams, x: np.ndarray, speed: float = 0.0) -> float:
 def kick(params: TowFish3DParams, x: np.ndarray, roll_rate: float = 0.0, yaw_rate: float = 0.0) -> np.ndarray:
     """The state after an angular impulse about the body's 1 and 3 axes that jumps p by ``roll_rate`` and r by
     ``yaw_rate`` (rad/s): Δν = M⁻¹ (0, 0, 0, ΔΠ1, 0, ΔΠ3, 0, 0), linear and rail momenta unchanged."""
-    x = _vector("x", x, N_STATE).copy()
-    minv = np.linalg.inv(mass_matrix(params, x[5], x[13]))
-    sub = minv[np.ix_([3, 5], [3, 5])]
-    impulse = np.linalg.solve(sub, [roll_rate, yaw_rate])
-    dnu = minv[:, [3, 5]] @ impulse
-    x[list(_NU)] += dnu
+    x = _vector("x", x, N_STATE)
+    return kick_batch(params, x[None], np.array([roll_rate], dtype=float), np.array([yaw_rate], dtype=float))[0]
+
+
+def kick_batch(params: TowFish3DParams, x: np.ndarray, roll_rate: np.ndarray, yaw_rate: np.ndarray) -> np.ndarray:
+    """:func:`kick` of the rows of ``x`` (n, 15) by ``roll_rate`` and ``yaw_rate`` (n,), one CasADi call for all
+    the mass matrices."""
+    x = np.array(x, dtype=float)
+    n = x.shape[0]
+    masses = np.asarray(_functions(params)["mass"](x[:, [5, 13]].T), dtype=float).reshape(8, n, 8).transpose(1, 0, 2)
+    minv = np.linalg.inv(masses)
+    sub = minv[:, [3, 5]][:, :, [3, 5]]
+    impulse = np.linalg.solve(sub, np.stack([roll_rate, yaw_rate], axis=1)[:, :, None])
+    x[:, list(_NU)] += (minv[:, :, [3, 5]] @ impulse)[:, :, 0]
     return x
 
 
