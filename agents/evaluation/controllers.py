@@ -235,6 +235,23 @@ def make_pretrained(name: str, *, params: Any = None, limits: Any = None) -> Any
     return load_run(pretrained_dir() / name, None)
 
 
+def make_lqr3d(actuators: str = "lateral", design: str | None = None, *, params: Any = None, limits: Any = None) -> Any:
+    """``lqr3d[:<actuators>[:coupled]]``: :class:`towfish_env.models.towfish3d.LQR3DPolicy` for TowFish3D-v0 only
+    (its actuator sets are not the TowFish suites' fins|mass|both, so no TowFish suite takes it as an entry)."""
+    from towfish_env.models.towfish3d import TOWFISH3D, LQR3DPolicy
+    from towfish_env.physics.dynamics3d_params import TowFish3DLimits, TowFish3DParams
+
+    if actuators not in TOWFISH3D.actuator_sets:
+        raise ValueError(f"lqr3d: actuators {actuators!r} not in {tuple(TOWFISH3D.actuator_sets)}")
+    if design not in (None, "coupled"):
+        raise ValueError(f"lqr3d's design field is 'coupled' (the full-state LQR), got {design!r}")
+    if params is not None and not isinstance(params, TowFish3DParams):
+        raise ValueError(f"lqr3d drives TowFish3D-v0 only (TowFish3DParams), got params of {type(params).__name__}")
+    if limits is not None and not isinstance(limits, TowFish3DLimits):
+        raise ValueError(f"lqr3d drives TowFish3D-v0 only (TowFish3DLimits), got limits of {type(limits).__name__}")
+    return LQR3DPolicy(actuators, coupled=design == "coupled", params=params, limits=limits)
+
+
 def _spec_label(spec: str, policy: Any) -> str:
     return spec
 
@@ -253,4 +270,9 @@ _MPC_FORM = (
 register("lqr", make_lqr, "lqr", form=_LQR_FORM)
 register("passive", make_passive, "baseline", form=_PASSIVE_FORM)
 register("mpc", make_mpc, "mpc", form=_MPC_FORM)
+_LQR3D_FORM = (
+    "'lqr3d[:<actuators>[:coupled]]' (TowFish3D-v0 only; actuators rudder|lateral_mass|lateral|longitudinal|all: "
+    "the independent lateral and longitudinal LQRs, gain-scheduled over speed; 'all:coupled' the full-state LQR)"
+)
+register("lqr3d", make_lqr3d, "lqr", form=_LQR3D_FORM)
 register("pretrained", make_pretrained, "learned", label=_spec_label, form="'pretrained:<name>' (a shipped agent)")

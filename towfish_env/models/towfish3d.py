@@ -24,7 +24,15 @@ from towfish_env.models.base import Layout, Model, ObsState, register_model
 from towfish_env.physics import dynamics3d
 from towfish_env.physics.parameters import PAPER_Q, PAPER_R, SPEED_HALF, SPEED_MID, SPEED_RANGE
 
-__all__ = ["TOWFISH3D", "TowFish3DModel", "coupled_lqr", "lateral_eigen", "lateral_lqr"]
+__all__ = [
+    "TOWFISH3D",
+    "LQR3DPolicy",
+    "TowFish3DModel",
+    "coupled_lqr",
+    "lateral_eigen",
+    "lateral_lqr",
+    "longitudinal_lqr",
+]
 
 _LENGTH = ("b3", "rx", "y", "ry")
 _RATE = ("q", "p", "r")
@@ -218,3 +226,62 @@ def _to_physical(params, speed: float, k_nd: np.ndarray, states: list[int], inpu
     gain = np.zeros((4, 15))
     gain[np.ix_(list(inputs), states)] = k_nd * tx[states][None, :] / tu[list(inputs)][:, None]
     return gain
+
+
+def longitudinal_lqr(speed: float, params: Any = None) -> np.ndarray:
+    """The longitudinal LQR of the 6-DOF model (stern planes + longitudinal rail on the longitudinal block), K (4, 15)
+    with zero lateral columns: the seed's longitudinal regulator beside the independent lateral one."""
+    import control
+
+    params = TOWFISH3D.default_params() if params is None else params
+    a_nd, b_nd = TOWFISH3D.nondimensional_linearization(params, speed)
+    lon, inputs = list(dynamics3d.LONGITUDINAL), (0, 1)
+    q = np.diag(np.asarray(TOWFISH3D.default_q)[lon])
+    r = np.diag(np.asarray(TOWFISH3D.default_r)[list(inputs)])
+    k_nd, _, _ = control.lqr(a_nd[np.ix_(lon, lon)], b_nd[np.ix_(lon, list(inputs))], q, r)
+    return _to_physical(params, speed, k_nd, lon, inputs)
+
+
+class LQR3DPolicy:
+    """u = −K(V̄) x on TowFish3D-v0's observation, clipped to the actuator limits, with SB3's ``predict``.
+
+    ``actuators``: the env's actuator set; the gain is designed at each observed speed (gain-scheduled) on the
+    model's nondimensional linearization: ``"rudder"``, ``"lateral_mass"``, ``"lateral"`` the independent lateral
+    LQR on those inputs; ``"longitudinal"`` the longitudinal LQR; ``"all"`` both side by side (decoupled), or with
+    ``coupled`` the full-state LQR on all 15 states and 4 inputs."""
+
+    def __init__(self, actuators: str = "lateral", coupled: bool = False, params: Any = None, limits: Any = None):
+        self.actuators = actuators
+        self.cols = list(TOWFISH3D.check_actuators(actuators))
+        if coupled and actuators != "all":
+            raise ValueError(f"coupled is for actuators='all' (the full-state LQR), got actuators={actuators!r}")
+        self.coupled = bool(coupled)
+        self.params = TOWFISH3D.default_params() if params is None else params
+        self.limits = TOWFISH3D.default_limits() if limits is None else limits
+        self._high = TOWFISH3D.input_limits(self.limits)
+        self._gains: dict[float, np.ndarray] = {}
+        suffix = ":coupled" if coupled else ""
+        self.name = f"lqr3d:{actuators}{suffix}"
+
+    def gain(self, speed: float) -> np.ndarray:
+        """K (4, 15) at ``speed`` (m/s), kept per speed."""
+        speed = float(speed)
+        if speed not in self._gains:
+            lateral = [c for c in self.cols if c >= 2]
+            if self.coupled:
+                k = coupled_lqr(speed, (0, 1, 2, 3), self.params)
+            else:
+                k = lateral_lqr(speed, tuple(lateral), self.params) if lateral else np.zeros((4, 15))
+                if 0 in self.cols:
+                    k = k + longitudinal_lqr(speed, self.params)
+            self._gains[speed] = k
+        return self._gains[speed]
+
+    def predict(
+        self, observation: np.ndarray, state: Any = None, episode_start: Any = None, deterministic: bool = True
+    ):
+        obs = np.asarray(observation, dtype=float)
+        decoded = TOWFISH3D.decode_obs(self.params, self.limits, obs)
+        u = np.stack([-self.gain(v) @ x for x, v in zip(decoded.x, decoded.speed, strict=True)])
+        action = np.clip(u[:, self.cols] / self._high[self.cols], -1.0, 1.0).astype(np.float32)
+        return (action if obs.ndim == 2 else action[0]), state
