@@ -143,3 +143,16 @@ def test_vector_env_refuses_bad_actions_without_changing_state() -> None:
     with pytest.raises(ValueError, match="shape"):
         env.step(np.zeros((3, 4)))
     assert np.array_equal(env.unwrapped.states, before)
+
+
+def test_failed_compile_warns_and_leaves_no_library(monkeypatch, tmp_path) -> None:
+    params = TowFish3DEnv(speed=1.0).params
+    monkeypatch.setattr(dynamics3d, "_compiler", lambda: "false")  # a "compiler" that always fails
+    monkeypatch.setattr(dynamics3d, "cache_dir", lambda: tmp_path)
+    dynamics3d._compiled.cache_clear()
+    try:
+        with pytest.warns(UserWarning, match="compiling the period failed"):
+            assert dynamics3d._compiled(params) is None
+    finally:
+        dynamics3d._compiled.cache_clear()
+    assert list(tmp_path.iterdir()) == []

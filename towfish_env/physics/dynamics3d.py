@@ -86,6 +86,7 @@ import hashlib
 import itertools
 import math
 import os
+import platform
 import shutil
 import subprocess
 import warnings
@@ -641,7 +642,21 @@ CASADI_SYMBOL_EXPORT int towfish3d_period_batch(int n, int n_sub, const casadi_r
 }
 """
 _COMPILER_FLAGS = ("-O3", "-fno-math-errno", "-fPIC", "-shared")
-"""No fast-math: the same IEEE operations as the interpreter (``-fno-math-errno`` only drops errno, so sqrt inlines)."""
+"""No fast-math: the same IEEE operations as the interpreter (``-fno-math-errno`` only drops errno, so sqrt inlines).
+``-march=native`` is tried first (fused multiply-adds: about a quarter faster, round-off differences only), the
+library then keyed by this machine's CPU as well."""
+
+
+def _cpu_id() -> str:
+    """This machine's architecture and CPU model and feature flags (what ``-march=native`` compiles for)."""
+    text = platform.machine()
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as info:
+            lines = [line for line in info if line.startswith(("model name", "flags", "Features"))]
+        text += "".join(sorted(set(lines)))
+    except OSError:
+        text += platform.processor()
+    return text
 
 
 def cache_dir() -> Path:
@@ -700,7 +715,7 @@ def _compiled(params: TowFish3DParams) -> Any:
         return None
     source = period_source(params)
     compiler = _compiler()
-    key = hashlib.sha256((source + " ".join(_COMPILER_FLAGS)).encode()).hexdigest()[:20]
+    key = hashlib.sha256((source + " ".join(_COMPILER_FLAGS) + _cpu_id()).encode()).hexdigest()[:20]
     folder = cache_dir()
     lib = folder / f"towfish3d_period_{key}.so"
     if not lib.exists():
@@ -709,10 +724,14 @@ def _compiled(params: TowFish3DParams) -> Any:
                 "TowFish3D: no C compiler (cc, gcc or $CC) found; stepping with CasADi's interpreter", stacklevel=3
             )
             return None
-        src = folder / f"towfish3d_period_{key}.c"
+        stem = f"towfish3d_period_{key}.{os.getpid()}"  # this process's files: parallel builds do not collide
+        src, tmp = folder / f"{stem}.c", folder / f"{stem}.so"
         src.write_text(source)
-        tmp = folder / f"towfish3d_period_{key}.{os.getpid()}.so"
-        done = subprocess.run([compiler, *_COMPILER_FLAGS, str(src), "-o", str(tmp), "-lm"], capture_output=True)
+        for flags in ((*_COMPILER_FLAGS, "-march=native"), _COMPILER_FLAGS):
+            done = subprocess.run([compiler, *flags, str(src), "-o", str(tmp), "-lm"], capture_output=True)
+            if done.returncode == 0:
+                break
+        src.unlink(missing_ok=True)
         if done.returncode != 0:
             tail = done.stderr.decode(errors="replace").strip().splitlines()[-1:] or ["?"]
             warnings.warn(f"TowFish3D: compiling the period failed ({tail[0]}); stepping with CasADi's interpreter",
