@@ -139,7 +139,7 @@ def print_slew() -> None:
         print(f"| {max_deg:g} | {rate:g} | {math.degrees(max(tail)):.3g} |")
 
 
-def print_step_time(rounds: int = 5, steps: int = 200, num_envs: int = 256, vector_steps: int = 20) -> None:
+def print_step_time(rounds: int = 11, steps: int = 200, num_envs: int = 256, vector_steps: int = 20) -> None:
     """µs per env step of TowFish3D-v0 and TowFish-v1 (zero action, speed 1 m/s), single envs and the natively
     batched vector envs at ``num_envs``, all four interleaved round by round; median of the rounds."""
     import os
@@ -156,10 +156,22 @@ def print_step_time(rounds: int = 5, steps: int = 200, num_envs: int = 256, vect
     for name in names:
         vec = gym.make_vec(name, num_envs=num_envs, vectorization_mode="vector_entry_point", speed=1.0)
         cases[f"{name} N={num_envs}"] = (vec, num_envs, vector_steps)
-    times: dict[str, list[float]] = {case: [] for case in cases}
     for env, _n, _k in cases.values():
         env.reset(seed=0)
         env.step(np.zeros(env.action_space.shape))  # compile / build once
+    template = cases[f"TowFish3D-v0 N={num_envs}"][0].unwrapped.template
+    rows = np.zeros((num_envs, dynamics3d.N_PERIOD_IN))
+    rows[:, :15] = TOWFISH3D.attitude_state(yaw_deg=15.0, roll_deg=10.0)
+    rows[:, 21:23] = 1.0  # servo rates (rad/s)
+    rows[:, 23], rows[:, 24] = 1.0, template.params.tow_force(1.0)
+    rows[:, 26:28], rows[:, 28] = (0.25, 0.1), 0.1
+    periods = {  # the physics alone: the compiled loop on N rows, CasADi's interpreter on one
+        f"TowFish3D period alone, compiled, N={num_envs}": (rows, True, vector_steps, num_envs),
+        "TowFish3D period alone, CasADi interpreter, 1 row": (rows[:1], False, 10, 1),
+    }
+    for r, compiled, _k, _n in periods.values():
+        dynamics3d.period_batch(template.params, r, 5, compiled)  # build once
+    times: dict[str, list[float]] = {case: [] for case in (*cases, *periods)}
     load = [os.getloadavg()[0]]
     for _ in range(rounds):
         for case, (env, n, k) in cases.items():
@@ -169,6 +181,11 @@ def print_step_time(rounds: int = 5, steps: int = 200, num_envs: int = 256, vect
             for _ in range(k):
                 env.step(action)
             times[case].append((time.perf_counter() - start) / (k * n) * 1e6)
+        for case, (r, compiled, k, n) in periods.items():
+            start = time.perf_counter()
+            for _ in range(k):
+                dynamics3d.period_batch(template.params, r, 5, compiled)
+            times[case].append((time.perf_counter() - start) / (k * n) * 1e6)
         load.append(os.getloadavg()[0])
     print(
         f"load average (1 min) {min(load):.2f} to {max(load):.2f}; {rounds} interleaved rounds, median µs per env step"
@@ -176,9 +193,13 @@ def print_step_time(rounds: int = 5, steps: int = 200, num_envs: int = 256, vect
     print("\n| case | µs per env step | rounds |\n|---|---:|---|")
     for case, t in times.items():
         print(f"| {case} | {np.median(t):.2f} | {', '.join(f'{v:.2f}' for v in t)} |")
+    print()
     for label in ("single", f"N={num_envs}"):
-        ratio = np.median(times[f"TowFish3D-v0 {label}"]) / np.median(times[f"TowFish-v1 {label}"])
-        print(f"\nTowFish3D-v0 / TowFish-v1, {label}: {ratio:.2f}x")
+        pairs = np.array(times[f"TowFish3D-v0 {label}"]) / np.array(times[f"TowFish-v1 {label}"])
+        print(
+            f"TowFish3D-v0 / TowFish-v1, {label}: {np.median(pairs):.2f}x (median of the rounds' ratios; "
+            f"rounds {', '.join(f'{v:.2f}' for v in pairs)})"
+        )
 
 
 def main() -> None:
