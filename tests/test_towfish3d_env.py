@@ -122,3 +122,17 @@ def test_lateral_lqr_in_the_env_beats_the_passive_fish() -> None:
     assert (
         returns[0] > 0.3 * returns[1]
     )  # rewards are negative: the LQR costs < 30 % of the passive fish (measured 17 %)
+
+
+def test_rgb_array_frame_is_the_side_view_beside_a_top_view_that_follows_heading() -> None:
+    env = TowFish3DEnv(speed=1.0, render_mode="rgb_array", kick_rate=0.0)
+    frames = []
+    for yaw in (0.0, 30.0):
+        env.reset(seed=0, options={"initial_yaw_deg": yaw, "initial_roll_deg": 0.0})
+        frames.append(env.render())
+    env.close()
+    assert frames[0].shape == (320, 960, 3) and frames[0].dtype == np.uint8
+    assert np.array_equal(frames[0][:, :480], frames[1][:, :480])  # same side view: pitch and depth unchanged
+    assert not np.array_equal(frames[0][:, 480:], frames[1][:, 480:])  # the top view turned
+    with pytest.raises(ValueError, match="render_mode"):
+        TowFish3DEnv(render_mode="human")

@@ -51,7 +51,8 @@ Arguments
     ``initial_yaw_deg`` (15), ``initial_roll_deg`` (10), ``kick_rate`` (1/s, 0.1: Poisson roll and yaw kicks),
     ``kick_std_deg_s`` (10: std of the roll- and yaw-rate jump of a kick, an angular impulse), ``current``
     (m/s, 0: lateral cross-current, + starboard) switched on at ``current_time`` (s, 0), ``failure_penalty``
-    (1000), ``n_substeps`` (5).
+    (1000), ``n_substeps`` (5), ``render_mode`` (None or ``"rgb_array"``: the side view beside the top
+    view, one (320, 960, 3) frame).
 
 Version History
     v0: first version.
@@ -91,7 +92,7 @@ travel, rates · l/V̄ 50, velocities / V̄ 5 (ṙ 10), fin fractions and speed 
 class TowFish3DEnv(gym.Env):
     """See the module docstring."""
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
 
     def __init__(
         self,
@@ -129,9 +130,10 @@ class TowFish3DEnv(gym.Env):
         self.current_time = check_range("current_time", current_time, 0.0, 1e6)
         self.failure_penalty = check_range("failure_penalty", failure_penalty, 0.0, 1e9)
         self.n_substeps = int(check_range("n_substeps", n_substeps, 1, 100, integer=True))
-        if render_mode is not None:
-            raise ValueError(f"render_mode={render_mode!r} is not allowed; TowFish3D-v0 has no rendering (None)")
-        self.render_mode = None
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode={render_mode!r} is not allowed; choose None or 'rgb_array'")
+        self.render_mode = render_mode
+        self._figs: tuple[Any, Any] = (None, None)
         self.model = model
         self._scale = model.action_scale(self.limits, actuators)
         self.action_space = spaces.Box(-1.0, 1.0, (len(self.cols),), dtype=np.float32)
@@ -234,6 +236,95 @@ class TowFish3DEnv(gym.Env):
             (self._info(float(cost[0]), hits_row)),
         )
 
+    # --- rendering -------------------------------------------------------------------------------
+    def render(self) -> np.ndarray | None:
+        """``render_mode="rgb_array"``: the side view of :func:`towfish_env.envs.rendering.draw_towfish` (depth,
+        pitch, stern plane, longitudinal mass, cable) beside the top view (lateral offset, heading, rudder, lateral
+        mass, cable, current), one (320, 960, 3) uint8 frame."""
+        if self.render_mode is None:
+            gym.logger.warn(
+                'render() called without render_mode; use gym.make("TowFish3D-v0", render_mode="rgb_array")'
+            )
+            return None
+        from towfish_env.envs.rendering import draw_towfish
+
+        side_fig, side = draw_towfish(
+            self._figs[0], self.params.longitudinal, self._x[: len(dynamics3d.LONGITUDINAL)], self._applied[0],
+            self.speed, self.limits.longitudinal,
+        )  # fmt: skip
+        top_fig, top = draw_top_view(
+            self._figs[1], self.params, self.limits, self._x, self._applied[1], self._current_now()
+        )
+        self._figs = (side_fig, top_fig)
+        return np.hstack([side, top])
+
+    def close(self) -> None:
+        import matplotlib.pyplot as plt
+
+        for fig in self._figs:
+            if fig is not None:
+                plt.close(fig)
+        self._figs = (None, None)
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {**self.__dict__, "_figs": (None, None)}  # render figures are redrawn on demand
+
+
+def draw_top_view(fig, params: TowFish3DParams, limits: TowFish3DLimits, x: np.ndarray, delta_r: float, current: float):
+    """The fish seen from above (x forward to the right, starboard down the screen), drawn to scale about the
+    depressor's track: hull at heading ψ and lateral offset y, the rudder at δR (+: trailing edge to starboard,
+    nose turning to starboard), the lateral rail and its mass at (r_x, r_y), the cable toward the depressor,
+    the cross-current as an arrow. Returns ``(fig, uint8 RGB frame)`` of :data:`rendering.FRAME_SIZE`."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Ellipse
+
+    from towfish_env.envs.rendering import FRAME_SIZE
+
+    if fig is None:
+        fig = Figure(figsize=(FRAME_SIZE[0] / 80, FRAME_SIZE[1] / 80), dpi=80)
+        FigureCanvasAgg(fig)
+    fig.clear()
+    ax = fig.add_axes([0.0, 0.0, 1.0, 1.0])
+    lon = params.longitudinal
+    y, psi, phi = float(x[7]), float(x[9]), float(x[8])
+    rx, ry = float(x[5]), float(x[13])
+    half_l, radius = lon.length / 2, lon.diameter / 2
+    axis = np.array([math.cos(psi), -math.sin(psi)])  # screen: starboard (+y) is down
+    side = np.array([-math.sin(psi), -math.cos(psi)])  # the body's starboard axis on the screen
+    centre = np.array([0.0, -y])
+    ax.axhline(0.0, color="0.8", lw=1, ls="--")  # the depressor's track
+    ax.add_patch(Ellipse(centre, 2 * half_l, 2 * radius, angle=-math.degrees(psi), fc="#f4b942", ec="k"))
+    nose = centre + half_l * axis
+    to_depressor = np.array([lon.cable_length, y + half_l * math.sin(psi)])
+    cable_end = nose + 1.5 * to_depressor / np.linalg.norm(to_depressor)
+    ax.plot([nose[0], cable_end[0]], [nose[1], cable_end[1]], color="k", lw=1.5)
+    tail = centre - half_l * axis
+    trailing = -axis * math.cos(delta_r) + side * math.sin(delta_r)  # +δR: trailing edge to starboard
+    fin_tip = tail + 0.35 * trailing
+    ax.plot([tail[0], fin_tip[0]], [tail[1], fin_tip[1]], color="#1f4e79", lw=4)
+    rail = limits.lateral_rail_max
+    rail_a, rail_b = centre + rx * axis - rail * side, centre + rx * axis + rail * side
+    ax.plot([rail_a[0], rail_b[0]], [rail_a[1], rail_b[1]], color="0.3", lw=2)
+    ax.plot(*(centre + rx * axis + ry * side), "o", color="#b22222", ms=9)
+    if current:  # the cross-current, + starboard: down the screen, 0.1 of the frame's height per m/s
+        ax.annotate("", xy=(0.95, 0.8 - 0.1 * current), xytext=(0.95, 0.8), xycoords="axes fraction",
+                    arrowprops={"arrowstyle": "->", "color": "#1f77b4", "lw": 2})  # fmt: skip
+    ax.text(
+        0.02, 0.97,
+        f"top  y={y:+.2f} m  ψ={math.degrees(psi):+.1f}°  φ={math.degrees(phi):+.1f}°\n"
+        f"δR={math.degrees(delta_r):+.1f}°  r_y={ry:+.3f} m  v_c={current:+.2f} m/s",
+        fontsize=9, va="top", family="monospace", transform=ax.transAxes,
+    )  # fmt: skip
+    ax.set_xlim(-2.0, 2.0)
+    ax.set_ylim(-y - 4.0 / 3.0, -y + 4.0 / 3.0)
+    ax.axis("off")
+    fig.canvas.draw()
+    return fig, np.asarray(fig.canvas.buffer_rgba())[:, :, :3].copy()
+
 
 def encode(x: np.ndarray, applied: np.ndarray, tx: np.ndarray, high: np.ndarray, speed: Any) -> np.ndarray:
     """Observations (n, 18) float32 of states ``x`` (n, 15) and applied (δS, δR) ``applied`` (n, 2): the model's
@@ -303,6 +394,8 @@ class TowFish3DVectorEnv(VectorEnv):
         except ValueError:
             allowed = [m.value for m in AutoresetMode]
             raise ValueError(f"autoreset_mode={autoreset_mode!r} is not allowed; choose one of {allowed}") from None
+        if env_kwargs.get("render_mode") is not None:
+            raise ValueError("render_mode is not supported by TowFish3DVectorEnv; render a single TowFish3D-v0 env")
         self.template = TowFish3DEnv(**env_kwargs)
         self.num_envs = int(num_envs)
         self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
