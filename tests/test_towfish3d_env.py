@@ -136,3 +136,26 @@ def test_rgb_array_frame_is_the_side_view_beside_a_top_view_that_follows_heading
     assert not np.array_equal(frames[0][:, 480:], frames[1][:, 480:])  # the top view turned
     with pytest.raises(ValueError, match="render_mode"):
         TowFish3DEnv(render_mode="human")
+
+
+def test_ship_turn_moves_the_track_and_the_lateral_lqr_brings_the_fish_onto_it() -> None:
+    from towfish_agents.evaluation.specs import resolve_policy
+
+    env = TowFish3DEnv(speed=1.0, actuators="lateral", kick_rate=0.0, ship_turn_deg=10.0, ship_turn_time=1.0)
+    obs, _ = env.reset(seed=0, options={"initial_yaw_deg": 0.0, "initial_roll_deg": 0.0})
+    policy = resolve_policy("lqr3d:lateral")
+    for _ in range(10):
+        obs, *_ = env.step(policy.predict(obs)[0])
+    before = env._x.copy()
+    obs, _, _, _, info = env.step(policy.predict(obs)[0])
+    # independent geometry: the fish's signed distance from the line through the depressor at 10° to starboard
+    reach = env.params.longitudinal.cable_length + 0.5 * env.params.longitudinal.length
+    fish = np.array([-reach, before[7]])  # relative to the depressor, earth (x, y)
+    track = np.array([np.cos(np.radians(10.0)), np.sin(np.radians(10.0))])
+    offset = track[0] * fish[1] - track[1] * fish[0]  # cross product: + starboard of the new track
+    assert 8.8 < offset < 8.9  # 51 m · sin 10°
+    assert abs(info["y_m"] - offset) < 0.05 and abs(info["yaw_deg"] - (np.degrees(before[9]) - 10.0)) < 1.0
+    for _ in range(600):
+        obs, _, terminated, _, info = env.step(policy.predict(obs)[0])
+        assert not terminated
+    assert abs(info["y_m"]) < 0.2 and abs(info["yaw_deg"]) < 0.5  # back on the new track after 60 s

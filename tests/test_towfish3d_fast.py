@@ -113,6 +113,7 @@ def test_vector_env_reproduces_sync_vector_env_of_single_envs(mode: str) -> None
     import gymnasium as gym
 
     kwargs = {"speed": 1.0, "kick_rate": 3.0, "actuators": "lateral", "max_episode_steps": 7, "autoreset_mode": mode}
+    kwargs.update(ship_turn_deg=5.0, ship_turn_time=0.3)  # mid-episode: the turn is applied per env
     native = gym.make_vec("TowFish3D-v0", num_envs=3, vectorization_mode="vector_entry_point", **kwargs)
     sync = gym.make_vec("TowFish3D-v0", num_envs=3, vectorization_mode="sync", vector_kwargs={"autoreset_mode": mode},
                         **{k: v for k, v in kwargs.items() if k != "autoreset_mode"})  # fmt: skip

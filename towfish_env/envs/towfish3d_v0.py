@@ -50,7 +50,9 @@ Arguments
     ``speed`` (m/s, [0.5, 3]), ``actuators``, ``params`` (TowFish3DParams), ``limits`` (TowFish3DLimits),
     ``initial_yaw_deg`` (15), ``initial_roll_deg`` (10), ``kick_rate`` (1/s, 0.1: Poisson roll and yaw kicks),
     ``kick_std_deg_s`` (10: std of the roll- and yaw-rate jump of a kick, an angular impulse), ``current``
-    (m/s, 0: lateral cross-current, + starboard) switched on at ``current_time`` (s, 0), ``failure_penalty``
+    (m/s, 0: lateral cross-current, + starboard) switched on at ``current_time`` (s, 0), ``ship_turn_deg``
+    (deg, 0: a step change of the ship's heading, + to starboard, at ``ship_turn_time`` s, 10; see
+    :func:`ship_turn`), ``failure_penalty``
     (1000), ``n_substeps`` (5), ``render_mode`` (None or ``"rgb_array"``: the side view beside the top
     view, one (320, 960, 3) frame).
 
@@ -76,7 +78,7 @@ from towfish_env.physics import dynamics3d
 from towfish_env.physics.dynamics3d_params import TowFish3DLimits, TowFish3DParams
 from towfish_env.physics.parameters import SPEED_HALF, SPEED_MID, check_range
 
-__all__ = ["OBS_HIGH", "TowFish3DEnv", "TowFish3DVectorEnv"]
+__all__ = ["OBS_HIGH", "TowFish3DEnv", "TowFish3DVectorEnv", "ship_turn"]
 
 DT = 0.1
 """Control period (s)."""
@@ -106,6 +108,8 @@ class TowFish3DEnv(gym.Env):
         kick_std_deg_s: float = 10.0,
         current: float = 0.0,
         current_time: float = 0.0,
+        ship_turn_deg: float = 0.0,
+        ship_turn_time: float = 10.0,
         failure_penalty: float = 1000.0,
         n_substeps: int = 5,
         render_mode: str | None = None,
@@ -128,6 +132,9 @@ class TowFish3DEnv(gym.Env):
         self.kick_std = math.radians(check_range("kick_std_deg_s", kick_std_deg_s, 0.0, 360.0))
         self.current = check_range("current", current, -2.0, 2.0)
         self.current_time = check_range("current_time", current_time, 0.0, 1e6)
+        self.ship_turn = math.radians(check_range("ship_turn_deg", ship_turn_deg, -90.0, 90.0))
+        self.ship_turn_time = check_range("ship_turn_time", ship_turn_time, 0.0, 1e6)
+        self._turn_step = round(self.ship_turn_time / DT)
         self.failure_penalty = check_range("failure_penalty", failure_penalty, 0.0, 1e9)
         self.n_substeps = int(check_range("n_substeps", n_substeps, 1, 100, integer=True))
         if render_mode not in (None, "rgb_array"):
@@ -218,6 +225,8 @@ class TowFish3DEnv(gym.Env):
             raise ValueError(f"action must be {self.action_space.shape[0]} finite values in [-1, 1], got {action!r}")
         u = np.zeros((1, dynamics3d.N_INPUT))
         u[0, self.cols] = np.clip(a, -1.0, 1.0) * self._scale
+        if self.ship_turn and round(self._t / DT) == self._turn_step:
+            self._x = ship_turn(self, self._x[None])[0]
         xs, applied, hits = dynamics3d.step_batch(
             self.params, self.limits, self.speed, self._x[None], u, np.asarray(self._applied)[None], DT,
             self.n_substeps, self._current_now(),
@@ -324,6 +333,20 @@ def draw_top_view(fig, params: TowFish3DParams, limits: TowFish3DLimits, x: np.n
     ax.axis("off")
     fig.canvas.draw()
     return fig, np.asarray(fig.canvas.buffer_rgba())[:, :, :3].copy()
+
+
+def ship_turn(env: TowFish3DEnv, x: np.ndarray) -> np.ndarray:
+    """States (n, 15) after the ship's heading steps by ``env.ship_turn`` (rad, + starboard) at the tow point: the
+    depressor's track turns by Δ about the depressor, D = L + l/2 ahead of the fish (the cable's reach), so in
+    the new track's axes the heading is ψ − Δ and the lateral offset D sin Δ + y cos Δ. Body velocities (relative
+    to the water), depth, pitch, roll and the rails are unchanged; the depressor is taken onto the new track at
+    once and the reach along it stays D (the model has no along-track position)."""
+    x = np.array(x, dtype=float)
+    delta = env.ship_turn
+    reach = env.params.longitudinal.cable_length + 0.5 * env.params.longitudinal.length
+    x[:, 7] = reach * math.sin(delta) + x[:, 7] * math.cos(delta)
+    x[:, 9] = x[:, 9] - delta
+    return x
 
 
 def encode(x: np.ndarray, applied: np.ndarray, tx: np.ndarray, high: np.ndarray, speed: Any) -> np.ndarray:
@@ -495,6 +518,9 @@ class TowFish3DVectorEnv(VectorEnv):
         env = self.template
         u = np.zeros((rows.size, dynamics3d.N_INPUT))
         u[:, env.cols] = np.clip(a[rows], -1.0, 1.0) * env._scale
+        if env.ship_turn:
+            turning = rows[np.rint(self._t[rows] / DT) == env._turn_step]
+            self._x[turning] = ship_turn(env, self._x[turning])
         current = np.where(self._t[rows] >= env.current_time, env.current, 0.0)
         xs, applied, hits = dynamics3d.step_batch(
             env.params, env.limits, env.speed, self._x[rows], u, self._applied[rows], DT, env.n_substeps, current
