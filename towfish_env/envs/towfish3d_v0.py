@@ -11,7 +11,8 @@ Physics (:mod:`towfish_env.physics.dynamics3d`, docs/towfish3d.md)
 
 Description
     Regulate depth, pitch, lateral offset, roll and heading to the straight tow at a fixed nominal speed after an
-    initial heading and roll error, under random roll and yaw kicks and an optional cross-current step.
+    initial heading and roll error, under random roll and yaw kicks, an optional cross-current step and an optional
+    step of the ship's heading at the tow point.
 
 Action Space
     Box(−1, 1, (n,), float32): the used inputs of the actuator set over their limits.
