@@ -516,19 +516,20 @@ class TowFish3DVectorEnv(VectorEnv):
         if resetting.any():
             self._reset_rows(np.flatnonzero(resetting), {})
         rows = np.flatnonzero(~resetting)
+        sel = rows if resetting.any() else slice(None)  # a slice: views, no copies, when every env steps
         env = self.template
         u = np.zeros((rows.size, dynamics3d.N_INPUT))
-        u[:, env.cols] = np.clip(a[rows], -1.0, 1.0) * env._scale
+        u[:, env.cols] = np.clip(a[sel], -1.0, 1.0) * env._scale
         if env.ship_turn:
             turning = rows[np.rint(self._t[rows] / DT) == env._turn_step]
             self._x[turning] = ship_turn(env, self._x[turning])
-        current = np.where(self._t[rows] >= env.current_time, env.current, 0.0)
+        current = np.where(self._t[sel] >= env.current_time, env.current, 0.0)
         xs, applied, hits = dynamics3d.step_batch(
-            env.params, env.limits, env.speed, self._x[rows], u, self._applied[rows], DT, env.n_substeps, current
+            env.params, env.limits, env.speed, self._x[sel], u, self._applied[sel], DT, env.n_substeps, current
         )
         finite = np.all(np.isfinite(xs), axis=1)
         if not finite.all():  # keep the last finite state: no NaN leaves the env
-            xs[~finite], applied[~finite] = self._x[rows][~finite], self._applied[rows][~finite]
+            xs[~finite], applied[~finite] = self._x[sel][~finite], self._applied[sel][~finite]
         if env.kick_rate > 0.0:  # each env draws from its own generator, as the single env (advance)
             p_kick = -math.expm1(-env.kick_rate * DT)
             rngs, kicked, jumps = self._rngs, [], []
@@ -540,19 +541,19 @@ class TowFish3DVectorEnv(VectorEnv):
             if kicked:
                 jump = np.array(jumps)
                 xs[kicked] = dynamics3d.kick_batch(env.params, xs[kicked], jump[:, 0], jump[:, 1])
-        self._x[rows], self._applied[rows], self._u[rows], self._hits[rows] = xs, applied, u, hits
-        self._t[rows] += DT
-        self._steps[rows] += 1
+        self._x[sel], self._applied[sel], self._u[sel], self._hits[sel] = xs, applied, u, hits
+        self._t[sel] += DT
+        self._steps[sel] += 1
         raw, cost, term = outcome(env, xs, applied, u, finite)
-        self._cost[rows] = cost
-        self._obs[rows] = np.clip(np.nan_to_num(raw), -OBS_HIGH, OBS_HIGH)
+        self._cost[sel] = cost
+        self._obs[sel] = np.clip(np.nan_to_num(raw), -OBS_HIGH, OBS_HIGH)
         terminated = np.zeros(self.num_envs, dtype=bool)
-        terminated[rows] = term
+        terminated[sel] = term
         rewards = np.zeros(self.num_envs)
-        rewards[rows] = -cost - np.where(term, env.failure_penalty, 0.0)
+        rewards[sel] = -cost - np.where(term, env.failure_penalty, 0.0)
         truncated = np.zeros(self.num_envs, dtype=bool)
         if self.max_episode_steps is not None:
-            truncated[rows] = self._steps[rows] >= self.max_episode_steps
+            truncated[sel] = self._steps[sel] >= self.max_episode_steps
         done = terminated | truncated
         if self.autoreset_mode != AutoresetMode.SAME_STEP:
             self._done = done
@@ -595,7 +596,8 @@ class TowFish3DVectorEnv(VectorEnv):
             "current_m_s": np.where(self._t >= env.current_time, env.current, 0.0),
         }
         infos: dict[str, Any] = {}
+        full = bool(mask.all())
         for key, value in values.items():
-            array = np.where(mask, value, 0).astype(value.dtype)
+            array = value.copy() if full else np.where(mask, value, 0).astype(value.dtype)
             infos[key], infos[f"_{key}"] = array, mask.copy()
         return infos
