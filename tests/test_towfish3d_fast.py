@@ -157,3 +157,21 @@ def test_failed_compile_warns_and_leaves_no_library(monkeypatch, tmp_path) -> No
     finally:
         dynamics3d._compiled.cache_clear()
     assert list(tmp_path.iterdir()) == []
+
+
+def test_vector_env_disabled_autoreset_needs_a_masked_reset() -> None:
+    import gymnasium as gym
+    from gymnasium.error import ResetNeeded
+
+    env = gym.make_vec("TowFish3D-v0", num_envs=2, vectorization_mode="vector_entry_point", speed=1.0,
+                       autoreset_mode="Disabled", max_episode_steps=2)  # fmt: skip
+    env.reset(seed=0)
+    action = np.zeros((2, 4))
+    env.step(action)
+    truncated = env.step(action)[3]
+    assert truncated.all()
+    with pytest.raises(ResetNeeded, match="reset_mask"):
+        env.step(action)
+    env.reset(options={"reset_mask": np.array([True, True])})
+    assert np.all(env.unwrapped._steps == 0)
+    env.step(action)
