@@ -195,8 +195,9 @@ def _hull_force(ca, lon, u, v, w):
 
 def _spd_solve(ca, a, b):
     """x = A⁻¹ b for the symmetric positive definite SX matrix A (n×n) and SX b (n×k): LDLᵀ factorization written out
-    entry by entry, skipping the structural zeros of A (M(r) has 20 of 64), about a fifth of the operations of
-    CasADi's symbolic QR (``ca.solve``); the same solution to round-off (M(r) is well conditioned)."""
+    entry by entry, skipping the structural zeros of A (M(r) has 26 of 64): M(r) and one solve in 226 operations
+    against 1079 for CasADi's symbolic QR (``ca.solve``); the same solution to round-off (M(r) is well conditioned,
+    tests/test_towfish3d_fast.py)."""
     n = a.size1()
     lower = [[None] * n for _ in range(n)]
     diag = [None] * n
