@@ -76,6 +76,12 @@ Coefficients (all from :class:`~towfish_env.physics.dynamics3d_params.TowFish3DP
 Rail stops: resting on a stop and pushed outward, the constraint force holding the mass there is solved
 (both rails at once if both are on stops; activity from the unconstrained acceleration); a mass past a stop
 is put back and stopped by a perfectly plastic impact that keeps the body momenta (P, Π) (:func:`step`).
+A held mass's acceleration is set to exactly 0 (its round-off would flip the stop test inside a sub-step).
+
+Evaluation: a control period (:func:`step`, :func:`step_batch` for n envs) runs CasADi-generated C for one RK4
+sub-step and the rail impacts inside a C loop over envs and sub-steps (:func:`period_batch`), compiled once into
+:func:`cache_dir` and named by the SHA-256 of source, flags and CPU; without a C compiler, CasADi's interpreter
+evaluates the same expressions (:func:`_period`), with a one-line warning.
 """
 
 from __future__ import annotations
