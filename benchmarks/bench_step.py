@@ -177,11 +177,14 @@ def main() -> int:
     state, delta = env.state[None, :], np.zeros(1)
     cmd, force, cost, hits = np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1)
     packed = dynamics.pack_parameters(env.params, env.limits)
+    # Writable copies: the env's weights are read-only arrays, a separate numba type that would
+    # compile the whole physics a second time (~20 s) instead of using the Python callers' build.
+    q_diag, r_diag = np.array(env.q_diag), np.array(env.r_diag)
 
     def physics():
         dynamics.step_batch(
             state, delta, vbar, fbar, cmd, force, packed, env.params.mass, env.dt, env.n_substeps,
-            env.q_diag, env.r_diag, cost, hits,
+            q_diag, r_diag, cost, hits,
         )  # fmt: skip
 
     def kernel():
