@@ -97,6 +97,18 @@ def time_call(fn, n: int) -> float:
     return (time.perf_counter() - start) / n * 1e6
 
 
+def raw_physics_arguments(env) -> tuple:
+    """``dynamics.step_batch``'s arguments for one row in the live TowFish-v0 ``env``'s state, as
+    writable arrays: the env keeps its Q/R weights read-only, and a read-only array is a separate
+    numba type that would compile the whole physics a second time (~20 s cold) for this benchmark
+    instead of using the build every other Python caller shares."""
+    return (
+        env.state[None, :].copy(), np.zeros(1), np.array([env.speed]), np.array([env.params.tow_force(env.speed)]),
+        np.zeros(1), np.zeros(1), dynamics.pack_parameters(env.params, env.limits), env.params.mass, env.dt,
+        env.n_substeps, np.array(env.q_diag), np.array(env.r_diag), np.zeros(1), np.zeros(1),
+    )  # fmt: skip
+
+
 WARMUP_SCRIPT = r"""
 import json, time
 t0 = time.perf_counter()
@@ -174,17 +186,13 @@ def main() -> int:
     vbar, fbar = np.array([env.speed]), np.array([env.params.tow_force(env.speed)])
     env_kernel.reset_rows(w, o, cfg, np.zeros(1, dtype=np.int64), vbar, fbar, env.state[None, :])
     a = np.zeros(2, dtype=np.float32)
-    state, delta = env.state[None, :], np.zeros(1)
-    cmd, force, cost, hits = np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1)
-    packed = dynamics.pack_parameters(env.params, env.limits)
-    # Writable copies: the env's weights are read-only arrays, a separate numba type that would
-    # compile the whole physics a second time (~20 s) instead of using the Python callers' build.
-    q_diag, r_diag = np.array(env.q_diag), np.array(env.r_diag)
+    state, delta, vbar, fbar, cmd, force, packed, mass, dt, n_substeps, q_diag, r_diag, cost, hits = (
+        raw_physics_arguments(env)
+    )
 
     def physics():
         dynamics.step_batch(
-            state, delta, vbar, fbar, cmd, force, packed, env.params.mass, env.dt, env.n_substeps,
-            q_diag, r_diag, cost, hits,
+            state, delta, vbar, fbar, cmd, force, packed, mass, dt, n_substeps, q_diag, r_diag, cost, hits
         )  # fmt: skip
 
     def kernel():

@@ -68,6 +68,25 @@ def _bench_ab():
     return module
 
 
+def test_bench_step_times_the_physics_on_writable_arrays():
+    """A read-only array is a separate numba type: passing the env's read-only Q/R weights made the
+    benchmark compile the whole physics a second time (~20 s of its cold-cache test run)."""
+    import gymnasium as gym
+    import numpy as np
+
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    try:
+        import bench_step
+    finally:
+        sys.path.remove(str(ROOT / "benchmarks"))
+    env = gym.make("TowFish-v0").unwrapped
+    env.reset(seed=1)
+    assert not env.q_diag.flags.writeable  # the env's weights are frozen (the case the benchmark must copy)
+    arrays = [a for a in bench_step.raw_physics_arguments(env) if isinstance(a, np.ndarray)]
+    assert len(arrays) == 11 and all(a.flags.writeable for a in arrays)
+    assert not any(np.shares_memory(a, env.state) for a in arrays)  # timing never moves the env
+
+
 def test_bench_ab_refuses_to_write_above_one_load_per_core(monkeypatch, tmp_path, capsys):
     bench_ab = _bench_ab()
     cores = os.cpu_count() or 1

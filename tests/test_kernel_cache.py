@@ -1,7 +1,13 @@
 """numba's cache of the kernels is dropped when any package source changes (numba itself checks only the
 cached function's own file, while the kernels inline helpers from other files)."""
 
+import os
+import subprocess
+import sys
 from pathlib import Path
+
+import conftest
+import pytest
 
 from towfish_env.physics import kernel_cache
 from towfish_env.physics.kernel_cache import STAMP, refresh_kernel_cache, source_digest
@@ -51,3 +57,16 @@ def test_an_edit_to_a_helper_in_another_file_drops_every_cache(tmp_path: Path) -
 def test_the_installed_package_has_recorded_the_digest_of_its_sources() -> None:
     stamp = kernel_cache.PACKAGE / "__pycache__" / STAMP
     assert stamp.read_text().strip() == source_digest()
+
+
+@pytest.mark.skipif(
+    "PYTEST_XDIST_WORKER" not in os.environ,
+    reason="the controller warms the cache only for xdist workers; alone, these scripts compile for minutes",
+)
+@pytest.mark.parametrize("name", sorted(conftest.WARM_SCRIPTS))
+def test_the_cache_warm_up_scripts_run(name: str) -> None:
+    """The controller's warm-up only prints its failure (the tests then compile for themselves); this
+    turns a warm-up script that no longer runs (an env renamed, a signature changed) into a failure.
+    Under xdist the controller has filled the cache already: each script loads in about a second."""
+    proc = subprocess.run([sys.executable, "-c", conftest.WARM_SCRIPTS[name]], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr[-3000:]
