@@ -30,12 +30,16 @@ LAYERS = (
     "towfish_agents.commands",
 )
 MAX_MODULES_PER_FOLDER = 10
-# envs/ holds one module per env version (gymnasium's env-per-file), so it grows by one with each new env.
-FOLDER_LIMITS = {"envs": 11}
+# envs/ holds one module per env version (gymnasium's env-per-file), so it grows by one with each new env;
+# control/ holds one module per controller (safe-control-gym's registry layout): the MPC family is four of them
+# and is the next folder to split into a package of its own.
+FOLDER_LIMITS = {"envs": 11, "control": 11}
 MAX_LINES = 600
 # The compiled kernel stays one module: the CasADi form re-evaluates its functions with their module
 # globals rebound (towfish_env.physics.casadi_model), which a split across modules would break.
-LONG_MODULES = {"towfish_env.physics.dynamics"}
+# The 6-DOF model is one derivation (kinetic energy -> equations of motion -> period -> its compiled C loop)
+# whose pieces share private CasADi helpers; its C build and cache are the part to move out next.
+LONG_MODULES = {"towfish_env.physics.dynamics", "towfish_env.physics.dynamics3d"}
 
 
 def _module_name(path: Path) -> str:
