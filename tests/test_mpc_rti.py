@@ -61,3 +61,23 @@ def test_rti_matches_ipopt_j_within_one_percent(speed, kicks, options, seed):
     r1 = ro_rti.nodes[:, 5] * TowFishParams().length
     assert np.max(np.abs(r1)) <= ActuatorLimits().rail_max * (1 - rti.config.rail_margin) + 1e-3
     assert np.max(np.abs(np.diff(ro_rti.nodes[:, 7]))) <= math.radians(60.0) * 0.1 + 1e-6
+
+
+def test_rti_steps_an_episode_from_its_warm_starts():
+    """A short 0.5 m/s episode (the smaller horizon problem): the IPOPT cold start, then real-time
+    iterations from the shifted plan (the path an evaluation takes: act -> warm guess -> pack ->
+    solve); actions finite and in range, no failure, the plan matched at every warm step. Refuses
+    an offset-free disturbance."""
+    import gymnasium as gym
+
+    policy = RTIMPCPolicy("both")
+    env = gym.make("TowFish-v0", speed=0.5, actuators="both", initial_pitch_deg=10.0, **LIMITS)
+    obs, _ = env.reset(seed=0)
+    for _ in range(4):
+        action = policy.predict(obs)[0]
+        assert action.shape == (2,) and np.all(np.isfinite(action)) and np.all(np.abs(action) <= 1.0)
+        obs, *_ = env.step(action)
+    env.close()
+    assert policy.failures == 0 and policy.cold_steps == [True, False, False, False]
+    with pytest.raises(ValueError, match="dist must be None"):
+        policy.problem(0.5).solve(np.zeros(8), np.zeros(policy.problem(0.5).tr.w.numel()), dist=np.zeros(2))

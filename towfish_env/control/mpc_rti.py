@@ -158,8 +158,11 @@ class RTIProblem:
     def n_nodes_w(self) -> int:
         return self.tr.n_nodes_w
 
-    def pack(self, nodes: np.ndarray, actions: np.ndarray) -> np.ndarray:
-        return self.tr.pack(nodes, actions)
+    def pack(self, nodes: np.ndarray, actions: np.ndarray, target: np.ndarray | None = None) -> np.ndarray:
+        return self.tr.pack(nodes, actions, target=target)
+
+    def unpack_target(self, w: np.ndarray) -> np.ndarray | None:
+        return self.tr.unpack_target(w)
 
     def solve(
         self,
@@ -168,9 +171,13 @@ class RTIProblem:
         jumps: np.ndarray | None = None,
         lam_w0: np.ndarray | None = None,
         lam_g0: np.ndarray | None = None,
+        dist: np.ndarray | None = None,
     ) -> Solution:
         """``max_sqp`` SQP iterations from ``w0`` (the multipliers warm-start the QP's active set);
-        without multipliers (a cold start) the IPOPT solve if ``cold_start="ipopt"``."""
+        without multipliers (a cold start) the IPOPT solve if ``cold_start="ipopt"``. ``dist``: the
+        offset-free MPC's disturbance, which the real-time problem does not take (None only)."""
+        if dist is not None:
+            raise ValueError("the real-time MPC has no offset-free problem: dist must be None")
         tr, cfg = self.tr, self.config
         self.was_cold = lam_w0 is None
         if self.was_cold and self.cold is not None:
