@@ -70,3 +70,26 @@ def test_the_cache_warm_up_scripts_run(name: str) -> None:
     Under xdist the controller has filled the cache already: each script loads in about a second."""
     proc = subprocess.run([sys.executable, "-c", conftest.WARM_SCRIPTS[name]], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr[-3000:]
+
+
+def test_caches_under_numba_cache_dir_are_found_where_numba_writes_them_and_refreshed(tmp_path: Path) -> None:
+    """With ``NUMBA_CACHE_DIR`` set numba caches outside the tree; a real compile in a subprocess shows where
+    (numba's own naming, not this module's), and an edit of a helper drops those files too."""
+    root = _package(tmp_path)
+    (root / "sub" / "kern.py").write_text("import numba\n@numba.njit(cache=True)\ndef g(x):\n    return x + 1\n")
+    cache_dir = tmp_path / "numba_cache"
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache_dir))
+    code = f"import sys; sys.path.insert(0, {str(root / 'sub')!r}); import kern; assert kern.g(1) == 2"
+    subprocess.run([sys.executable, "-c", code], env=env, check=True, timeout=120)
+    written = sorted(cache_dir.rglob("*.nb[ic]"))
+    assert written, "numba wrote no cache files"
+    found = [p for d in kernel_cache.user_cache_dirs(root, str(cache_dir)) for p in d.glob("*.nb[ic]")]
+    assert sorted(found) == written
+    assert sorted(refresh_kernel_cache(root, str(cache_dir))) == written  # no digest recorded there yet
+    assert not any(p.exists() for p in written)
+    subprocess.run([sys.executable, "-c", code], env=env, check=True, timeout=120)
+    assert refresh_kernel_cache(root, str(cache_dir)) == []  # nothing changed since: the new caches stay
+    assert all(p.exists() for p in written)
+    (root / "sub" / "helper.py").write_text("def helper(): return 3\n")
+    assert sorted(refresh_kernel_cache(root, str(cache_dir))) == written
+    assert not any(p.exists() for p in written)

@@ -12,6 +12,7 @@ compiles afresh once.
 from __future__ import annotations
 
 import hashlib
+import os
 from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parents[1]
@@ -27,22 +28,41 @@ def source_digest(root: Path = PACKAGE) -> str:
     return digest.hexdigest()
 
 
-def refresh_kernel_cache(root: Path = PACKAGE) -> list[Path]:
-    """Delete ``root``'s numba cache files (``__pycache__/*.nbi``, ``*.nbc``) if its sources changed since
-    they were written (or no digest was recorded); returns the deleted files. A read-only install is left
-    alone (numba then caches in a user folder, see numba's ``NUMBA_CACHE_DIR``)."""
-    stamp = root / "__pycache__" / STAMP
-    digest = source_digest(root)
+def user_cache_dirs(root: Path = PACKAGE, cache_dir: str | None = None) -> list[Path]:
+    """The folders numba caches ``root``'s kernels in when ``NUMBA_CACHE_DIR`` is set: one per source
+    folder, named as numba's ``UserProvidedCacheLocator`` names it (the folder's name and the SHA-1 of its
+    absolute path), ``root``'s own first. Empty when no cache folder is set."""
+    cache_dir = os.environ.get("NUMBA_CACHE_DIR") if cache_dir is None else cache_dir
+    if not cache_dir:
+        return []
+    folders = [root, *sorted({p.parent for p in root.rglob("*.py")} - {root})]
+    return [Path(cache_dir) / f"{d.name}_{hashlib.sha1(os.path.abspath(d).encode()).hexdigest()}" for d in folders]
+
+
+def _refresh(stamp: Path, stale: list[Path], digest: str) -> list[Path]:
     try:
         if stamp.exists() and stamp.read_text().strip() == digest:
             return []
-        stale = [p for p in root.rglob("__pycache__/*.nb[ic]")]
         for path in stale:
             path.unlink(missing_ok=True)
-        stamp.parent.mkdir(exist_ok=True)
+        stamp.parent.mkdir(parents=True, exist_ok=True)
         tmp = stamp.with_suffix(".tmp")
         tmp.write_text(digest + "\n")
         tmp.replace(stamp)
     except OSError:
         return []
     return stale
+
+
+def refresh_kernel_cache(root: Path = PACKAGE, cache_dir: str | None = None) -> list[Path]:
+    """Delete ``root``'s numba cache files (``__pycache__/*.nbi``, ``*.nbc``, and those under
+    ``NUMBA_CACHE_DIR`` when it is set, or ``cache_dir``) if its sources changed since they were written (or
+    no digest was recorded there); returns the deleted files. Each cache location keeps its own digest, so a
+    cache folder reused across checkouts or edits is refreshed too. A read-only location is left alone."""
+    digest = source_digest(root)
+    deleted = _refresh(root / "__pycache__" / STAMP, list(root.rglob("__pycache__/*.nb[ic]")), digest)
+    user = user_cache_dirs(root, cache_dir)
+    if user:
+        stale = [p for d in user if d.is_dir() for p in d.glob("*.nb[ic]")]
+        deleted += _refresh(user[0] / STAMP, stale, digest)
+    return deleted
