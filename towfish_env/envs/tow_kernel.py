@@ -17,13 +17,14 @@ from towfish_env.envs.env_kernel import (
     C_VBAR,
     K_MASS,
     K_NACT,
+    N_OBS,
     _apply_action,
     _begin_period,
     _checked_kicks,
 )
 from towfish_env.envs.waves_kernel import end_period, period_config
 from towfish_env.physics import dynamics
-from towfish_env.sea import cable
+from towfish_env.sea import cable, lumped_cable
 from towfish_env.sea.tow import system
 
 
@@ -116,3 +117,117 @@ def write_stern(row: np.ndarray, we: np.ndarray, heave: np.ndarray, dt: float) -
     row[b + 5 * n : b + 6 * n] = np.sin(we * dt)
     row[b + 6 * n : b + 7 * n] = we
     row[cable.W_NCOMP] = n
+
+
+# ---- cable="moordyn": the fish stepped here, the lines by MoorDyn (towfish_env.sea.tow.reference) ----
+# The period is :func:`towfish_env.sea.tow.system.period_tow`'s (fin, rail stops, cost quadrature per
+# sub-step) with the nose force held over each sub-step, as MoorDyn returned it: the env's Python loop
+# alternates one MoorDyn step and one :func:`held_substep`.
+H_DELTA = 0  # fin angle (rad)
+H_COST = 1  # stage cost at the sub-step's end
+H_INTEGRAL = 2  # cost integral so far (s)
+H_HIT = 3  # 1.0 once the mass touched a stop
+H_SWITCH = 4  # the exact fin's switch time (s)
+H_WIDTH = 5
+
+
+@register_jitable
+def _ends(y, row, tow, tau, p, vbar, out):
+    """Stern (at ``tau`` s into the period) and nose: x, z, ẋ, ż of each into out[0:8]."""
+    system._stern_state(row, tow, tau, out, 0)
+    out[4], out[5], out[6], out[7] = lumped_cable._nose(y, p, vbar)
+
+
+@njit(cache=True)
+def begin_held_period(work, action, cfg, prev, row, y, acc, ends):
+    """Row 0's action applied (the kicks already drawn), the stern advanced one period, y = (fish state,
+    ξ), the fin's start into ``acc`` (:data:`H_DELTA`...), the ends' states at τ = 0 into ``ends``.
+    Returns −1, or 0 if the action is not finite (then nothing changed)."""
+    stepping = np.ones(1, dtype=np.bool_)
+    bad, _, _ = _begin_period(work, action, cfg, stepping)
+    if bad >= 0:
+        return bad
+    _apply_action(work, 0, action, cfg, int(cfg[K_NACT]), prev)
+    p, q, r, dt, _, length = period_config(cfg)
+    cable.advance_depressor(row, dt)
+    for i in range(dynamics.N_STATE):
+        y[i] = work[0, i]
+    y[7] = row[cable.W_XI]
+    delta0, cmd = work[0, C_DELTA], work[0, C_DELTA_CMD]
+    vbar = work[0, C_VBAR]
+    exact = p[dynamics.P_FIN_EXACT] != 0.0
+    t_switch = dynamics.fin_switch_time(delta0, cmd, p) if exact else 0.0
+    delta = dynamics.fin_exact(delta0, cmd, p, 0.0, t_switch) if exact else delta0
+    acc[H_DELTA] = delta
+    acc[H_COST] = dynamics._stage_cost(y, delta, work[0, C_U_MBAR], vbar, length, cfg[K_MASS] * vbar * vbar / length,
+                                       q, r)  # fmt: skip
+    acc[H_INTEGRAL] = 0.0
+    acc[H_HIT] = 0.0
+    acc[H_SWITCH] = t_switch
+    _ends(y, row, row[tow_base(row) :], 0.0, p, vbar, ends)
+    return -1
+
+
+@njit(cache=True)
+def held_substep(y, j, work, cfg, row, acc, fnx, fnz, ends):
+    """Sub-step ``j`` of the period: the fish (and ξ) by RK4 under the nose force (fnx, fnz) (frame
+    x, z) held, the fin, rail stops and cost as :func:`towfish_env.sea.tow.system.period_tow`; then
+    the ends' states at the sub-step's end into ``ends``."""
+    p, q, r, dt, n_sub, length = period_config(cfg)
+    vbar = work[0, C_VBAR]
+    delta0, cmd, u = work[0, C_DELTA], work[0, C_DELTA_CMD], work[0, C_U_MBAR]
+    force_scale = cfg[K_MASS] * vbar * vbar / length
+    exact = p[dynamics.P_FIN_EXACT] != 0.0
+    t_switch = acc[H_SWITCH]
+    h = dt / n_sub
+    t = j * h
+    t_end = (j + 1) * h
+    delta = acc[H_DELTA]
+    k = np.empty((5, 8))
+    k1, k2, k3, k4, yt = k[0], k[1], k[2], k[3], k[4]
+    while t < t_end:
+        if exact:
+            t_b = t_switch if t < t_switch < t_end else t_end
+            d_a = dynamics.fin_exact(delta0, cmd, p, t, t_switch)
+            d_m = dynamics.fin_exact(delta0, cmd, p, 0.5 * (t + t_b), t_switch)
+            delta = dynamics.fin_exact(delta0, cmd, p, t_b, t_switch)
+        else:
+            t_b = t_end
+            delta = dynamics._fin_update(delta, cmd, p, h)
+            d_a = delta
+            d_m = delta
+        hh = t_b - t
+        system._fish_towed(y, fnx, fnz, vbar, d_a, u, p, k1)
+        for i in range(8):
+            yt[i] = y[i] + 0.5 * hh * k1[i]
+        system._fish_towed(yt, fnx, fnz, vbar, d_m, u, p, k2)
+        for i in range(8):
+            yt[i] = y[i] + 0.5 * hh * k2[i]
+        system._fish_towed(yt, fnx, fnz, vbar, d_m, u, p, k3)
+        for i in range(8):
+            yt[i] = y[i] + hh * k3[i]
+        system._fish_towed(yt, fnx, fnz, vbar, delta, u, p, k4)
+        for i in range(8):
+            y[i] += hh / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        if dynamics._apply_rail_stop(y, p):
+            acc[H_HIT] = 1.0
+        cost = dynamics._stage_cost(y, delta, u, vbar, length, force_scale, q, r)
+        acc[H_INTEGRAL] += 0.5 * hh * (acc[H_COST] + cost)
+        acc[H_COST] = cost
+        t = t_b
+    acc[H_DELTA] = delta
+    _ends(y, row, row[tow_base(row) :], t_end, p, vbar, ends)
+
+
+@njit(cache=True)
+def end_held_period(work, obs, prev, cfg, row, y, acc, xi_before):
+    """The period's fish state and ξ written back from y, then :func:`towfish_env.envs.waves_kernel.end_period`
+    (observation, checks, reward): True where the state was not finite and was restored."""
+    for i in range(dynamics.N_STATE):
+        work[0, i] = y[i]
+    row[cable.W_XI] = y[7]
+    vbar = work[0, C_VBAR]
+    length = cfg[dynamics.P_L]
+    cost = acc[H_INTEGRAL] * vbar / length
+    tmp = np.empty(N_OBS, dtype=np.float32)
+    return end_period(work, 0, obs, prev, tmp, cfg, row, acc[H_DELTA], cost, acc[H_HIT], xi_before)

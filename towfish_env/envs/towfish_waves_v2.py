@@ -3,6 +3,8 @@
 Ship's stern (seeded RAO-driven heave, as v1) → primary cable with drag → depressor (a body) →
 secondary cable with drag → fish's nose, all one lumped-mass chain (:mod:`towfish_env.sea.tow`) stepped
 with the fish, coupled both ways (the chain linearly implicit, the fish by RK4, in each sub-step).
+With ``cable="moordyn"`` MoorDyn (v2) carries the same lines and depressor instead
+(:class:`towfish_env.sea.tow.reference.MoorDynTow`), the fish stepped here on its nose force.
 TowFishWaves-v1 is unchanged and superseded: its depressor motion is prescribed from a straight
 drag-free primary cable and its secondary cable is a straight spring or an unconverged drag-loaded
 chain (docs/waves.md).
@@ -26,7 +28,9 @@ from towfish_env.envs.vector import TowFishVectorEnv
 from towfish_env.physics import dynamics
 from towfish_env.physics.parameters import Vessel, check_flag, check_range
 from towfish_env.sea import cable, waves
+from towfish_env.sea.cable import waves_width
 from towfish_env.sea.tow import chain, system
+from towfish_env.sea.tow.reference import MoorDynError, MoorDynTow
 from towfish_env.sea.tow.rig import TowRig, rig_arg
 
 MODEL_TOW = 3.0
@@ -39,6 +43,12 @@ INTEGRATORS = {"implicit": system.SCHEME_IMPLICIT, "rk4": system.SCHEME_RK4}
 each sub-step; ``"rk4"`` everything in one explicit RK4 (the reference, 50 sub-steps for the default rig)."""
 IMPLICIT_SUBSTEPS = 5
 """Default sub-steps per 0.1 s control period with ``integrator="implicit"``: TowFish-v0's."""
+CABLES = ("chain", "moordyn")
+"""What carries the lines and the depressor: ``"chain"`` (default) the compiled lumped-mass chain of
+:mod:`towfish_env.sea.tow`; ``"moordyn"`` MoorDyn, the same discretization in an independent code."""
+MOORDYN_COUPLING_S = 0.01
+"""Default coupling step with ``cable="moordyn"`` (s): MoorDyn and the fish exchange the nose's state
+and force every 10 ms (the step of the agreement in docs/waves.md)."""
 WAVE_INFO_V2 = ("tension_N", "cable_slack", "depressor_x_m", "depressor_z_m", "along_track_m", "stern_tension_N")
 
 
@@ -89,13 +99,22 @@ class TowFishWavesV2Env(TowFishWavesEnv):
     * ``rig``: a :class:`towfish_env.sea.tow.rig.TowRig`, a preset name (``"floated"``, default: a
       0.3 N/m tether with a 10 N float 15 m from the fish; ``"lazy"``, ``"neutral"``) or a dict of
       TowRig's fields.
-    * ``integrator``: ``"implicit"`` (default): per sub-step the fish by RK4, then the chain by a
-      linearly implicit Euler step (:func:`towfish_env.sea.tow.implicit.chain_implicit`), 5 sub-steps;
-      ``"rk4"``: fish and chain in one explicit RK4 (the reference; 50 sub-steps for the default rig).
+    * ``cable``: ``"chain"`` (default): the compiled lumped-mass chain; ``"moordyn"``: MoorDyn
+      (``pip install moordyn``, v2.7) carries the same lines, depressor and floats from the same
+      static shape and the same seeded stern motion, the fish stepped here by RK4 on MoorDyn's nose
+      force, held over each sub-step (single env only; ≈ 300× slower, docs/waves.md). A failed or
+      non-finite MoorDyn step ends the episode as a non-finite state (the state restored) with the
+      error in ``info["moordyn_error"]``. ``close()`` frees MoorDyn and its temporary input folder.
+    * ``integrator`` (``cable="chain"`` only): ``"implicit"`` (default): per sub-step the fish by
+      RK4, then the chain by a linearly implicit Euler step
+      (:func:`towfish_env.sea.tow.implicit.chain_implicit`), 5 sub-steps; ``"rk4"``: fish and chain
+      in one explicit RK4 (the reference; 50 sub-steps for the default rig).
     * ``n_substeps``: sub-steps per control period; ``None`` (default): 5 for ``"implicit"`` (more if
       the nose segment's stiffness on the fish needs it, :func:`implicit_required_substeps`), the
       fewest the rig's stiffest segment and fastest drag allow for ``"rk4"``
-      (:func:`required_substeps`); fewer is refused.
+      (:func:`required_substeps`); with ``cable="moordyn"`` the coupling steps (one MoorDyn step
+      and one RK4 step of the fish each; default dt / :data:`MOORDYN_COUPLING_S`, at least the nose
+      segment's bound of :func:`implicit_required_substeps`, the force being explicit); fewer is refused.
 
     ## Version History
 
@@ -114,18 +133,37 @@ class TowFishWavesV2Env(TowFishWavesEnv):
         observe_tension: bool = False,
         wave_ramp_s: float = 10.0,
         n_substeps: int | None = None,
-        integrator: str = "implicit",
+        integrator: str | None = None,
+        cable: str = "chain",
         **kwargs: Any,
     ) -> None:
+        self._md: MoorDynTow | None = None
         self.rig = rig_arg(rig)
-        if integrator not in INTEGRATORS:
+        if not isinstance(cable, str) or cable not in CABLES:
+            raise ValueError(f"cable={cable!r} is not allowed; choose one of {CABLES}")
+        if cable == "moordyn" and integrator is not None:
+            raise ValueError(
+                f"integrator={integrator!r} applies to cable='chain' only: with cable='moordyn' MoorDyn integrates "
+                f"the lines (RK4 at dtM = 0.5 ms); leave integrator unset"
+            )
+        if cable == "chain" and integrator is None:
+            integrator = "implicit"
+        if cable == "chain" and integrator not in INTEGRATORS:
             raise ValueError(f"integrator must be one of {sorted(INTEGRATORS)}, got {integrator!r}")
         self.integrator = integrator
+        self.cable = cable
+        if cable == "moordyn":
+            try:
+                import moordyn  # noqa: F401
+            except ImportError as err:
+                raise ValueError("cable='moordyn' needs the moordyn package: pip install moordyn") from err
         dt = kwargs.get("dt", 0.1)
         speed = kwargs.get("speed")
         top = 3.0 if speed is None else float(np.max(speed))
         dt_s = float(dt) if isinstance(dt, (int, float)) else 0.1
         given = n_substeps
+        if cable == "moordyn" and n_substeps is None:
+            n_substeps = max(1, math.ceil(dt_s / MOORDYN_COUPLING_S - 1e-9))
         if integrator == "rk4":
             need, rate = required_substeps(self.rig, dt_s, top)
             if n_substeps is None:
@@ -134,19 +172,18 @@ class TowFishWavesV2Env(TowFishWavesEnv):
         elif n_substeps is None:
             n_substeps = IMPLICIT_SUBSTEPS
         TowFishV1Env.__init__(self, render_mode=render_mode, n_substeps=n_substeps, **kwargs)
-        if integrator == "implicit":  # the fish's parameters are known now
+        if integrator != "rk4":  # the fish's parameters are known now
             need, rate = implicit_required_substeps(self.rig, self._cfg[: dynamics.N_PARAMS], dt_s)
             if given is None and need > n_substeps:
                 TowFishV1Env.__init__(self, render_mode=render_mode, n_substeps=need, **kwargs)
             self._check_substeps(self.n_substeps, need, rate, "the nose segment's EA branch on the fish", dt)
         self.sea = check_sea(sea_state, waves)
-        self.cable = "tow"
         self.vessel = _dataclass_arg("vessel", Vessel, vessel)
         self.observe_tension = check_flag("observe_tension", observe_tension)
         self.wave_ramp_s = check_range("wave_ramp_s", wave_ramp_s, 0.0, 600.0)
         self._seg, self._node, self._dep = chain.pack(self.rig)
         n_comp = 0 if self.sea is None else self.sea.n_components
-        self._base = cable.waves_width(n_comp)
+        self._base = waves_width(n_comp)  # (the argument cable shadows the module here)
         self._waves = np.zeros((1, self._base + system.block_width(self._seg.shape[0])))
         self._trim_cache: dict[float, np.ndarray] = {}
         if self.observe_tension:
@@ -157,8 +194,9 @@ class TowFishWavesV2Env(TowFishWavesEnv):
 
     def _check_substeps(self, n_substeps: Any, need: int, rate: float, what: str, dt: Any) -> None:
         if isinstance(n_substeps, (int, np.integer)) and not isinstance(n_substeps, bool) and n_substeps < need:
+            scheme = f"integrator={self.integrator!r}" if self.cable == "chain" else "cable='moordyn'"
             raise ValueError(
-                f"n_substeps={n_substeps} is below the rig's stable step for integrator={self.integrator!r}: its "
+                f"n_substeps={n_substeps} is below the rig's stable step for {scheme}: its "
                 f"fastest rate {rate:.4g} 1/s ({what}) needs n_substeps >= {need} at dt={dt:g}; use "
                 f"n_substeps=None, or fewer segments (primary.segments={self.rig.primary.segments}, "
                 f"secondary.segments={self.rig.secondary.segments})"
@@ -174,7 +212,7 @@ class TowFishWavesV2Env(TowFishWavesEnv):
         block = self._trim_cache.get(key)
         if block is None:
             block = np.zeros(self._waves.shape[1] - self._base)
-            system.write_block(block, self._seg, self._node, self._dep, INTEGRATORS[self.integrator])
+            system.write_block(block, self._seg, self._node, self._dep, INTEGRATORS[self.integrator or "implicit"])
             res = system.trim_block(block, self._cfg[: len(self._cfg)], vbar, fbar)
             if not res <= 1e-9:
                 raise ValueError(f"rig: no static towing shape at {vbar:g} m/s (fixed point residual {res:.3g})")
@@ -196,10 +234,46 @@ class TowFishWavesV2Env(TowFishWavesEnv):
         self._fill_row(row, vbar, fbar)
         self._fill_sea(row, self.np_random, vbar)
         step.reset_tow_rows(self._waves, self._work, self._cfg, np.zeros(1, dtype=np.int64), self._base)
+        if self.cable == "moordyn":
+            self._reset_moordyn(vbar)
         if self.observe_tension:
             self._obs[0, N_OBS] = self._tension_obs()
         info.update(self._wave_info())
         return self._obs[0].copy(), info
+
+    def _free_nodes(self) -> np.ndarray:
+        """(S − 1, 4) view of the free nodes' x, z, ẋ, ż in the tow block."""
+        tow = self._waves[0, self._base :]
+        a = system.node_states(tow)
+        return tow[a : a + 4 * (self._seg.shape[0] - 1)].reshape(-1, 4)
+
+    def _reset_moordyn(self, vbar: float) -> None:
+        """MoorDyn's free nodes at the chain's reset state (the static shape moved with the stern); the
+        system is built again only when the speed (its current) changes."""
+        tow = self._waves[0, self._base :]
+        nodes = self._free_nodes()
+        if self._md is None or self._md.vbar != vbar:
+            self._close_moordyn()
+            guesses = {k: tuple(nodes[k - 1, :2]) for k in [self._dep] + [k for k, _ in chain.float_nodes(self.rig)]}
+            stern = (float(tow[system.T_SX]), float(tow[system.T_SZ]))
+            nose = (0.5 * self.params.length, 0.0)
+            self._md = MoorDynTow(self.rig, vbar, stern, nose, guesses, initial_conditions=False)
+            self._y = np.empty(8)
+            self._acc = np.empty(step.H_WIDTH)
+            self._ends = np.empty(8)
+            self._prev = np.empty((1, dynamics.N_STATE + 1))
+        self._md.set_free_nodes(nodes)
+        self._md_state = self._md.save()
+        self._md_error: str | None = None
+
+    def _close_moordyn(self) -> None:
+        if self._md is not None:
+            self._md.close()
+            self._md = None
+
+    def close(self) -> None:
+        self._close_moordyn()
+        super().close()
 
     def _tension_obs(self) -> float:
         row = self._waves[0]
@@ -228,10 +302,56 @@ class TowFishWavesV2Env(TowFishWavesEnv):
     def _step_kernel(self, action: np.ndarray) -> int:
         if action.dtype != np.float64:  # one compiled signature: the kernel's compile is long
             action = action.astype(np.float64)
-        bad = step.step_tow_single(self._work, self._obs, action, self._cfg, self._waves, self._base)
+        if self.cable == "moordyn":
+            bad = self._step_moordyn(action)
+        else:
+            bad = step.step_tow_single(self._work, self._obs, action, self._cfg, self._waves, self._base)
         if self.observe_tension:
             self._obs[0, N_OBS] = self._tension_obs()
         return bad
+
+    def _step_moordyn(self, action: np.ndarray) -> int:
+        """One control period with MoorDyn carrying the lines: per sub-step one MoorDyn step with the
+        ends' states at its start, then one RK4 step of the fish under the nose force MoorDyn
+        returned. The tow block mirrors MoorDyn's free nodes after the period; a MoorDyn failure
+        makes the fish's state non-finite, so the env kernel's check ends the episode and restores it
+        (MoorDyn restored to the period's start)."""
+        row = self._waves[0]
+        tow = row[self._base :]
+        xi_before = float(row[cable.W_XI])
+        y, acc, ends = self._y, self._acc, self._ends
+        bad = step.begin_held_period(self._work, action, self._cfg, self._prev, row, y, acc, ends)
+        if bad >= 0:
+            return bad
+        md = self._md
+        h = self.dt / self.n_substeps
+        self._md_error = None
+        try:
+            for j in range(self.n_substeps):
+                _, fn = md.step(ends[0:2], ends[2:4], ends[4:6], ends[6:8], h)
+                step.held_substep(y, j, self._work, self._cfg, row, acc, fn[0], fn[1], ends)
+            state = md.save()
+            nodes = md.free_nodes(state)
+            if not np.isfinite(nodes).all():
+                raise MoorDynError(f"MoorDyn's nodes are not finite at t = {md.t:.4g} s")
+        except MoorDynError as err:
+            self._md_error = str(err)
+            y[0] = math.nan
+        if step.end_held_period(self._work, self._obs, self._prev, self._cfg, row, y, acc, xi_before):
+            md.load(self._md_state)
+            return -1
+        self._free_nodes()[:] = nodes
+        row[cable.W_TENSION] = math.hypot(fn[0], fn[1])
+        row[cable.W_SLACK] = 1.0 if md.nose_stretch() <= 0.0 else 0.0
+        tow[system.T_TOP] = md.stern_tension()
+        self._md_state = state
+        return -1
+
+    def _step_info(self, w: list[float]) -> dict[str, Any]:
+        info = super()._step_info(w)
+        if self.cable == "moordyn" and self._md_error is not None:
+            info["moordyn_error"] = self._md_error
+        return info
 
 
 class TowFishWavesV2VectorEnv(TowFishVectorEnv):
@@ -243,6 +363,11 @@ class TowFishWavesV2VectorEnv(TowFishVectorEnv):
     env_class = TowFishWavesV2Env
 
     def __init__(self, num_envs: int = 1, **kwargs: Any) -> None:
+        if kwargs.get("cable", "chain") != "chain":
+            raise ValueError(
+                f"cable={kwargs['cable']!r} is supported by the single env only (gym.make('TowFishWaves-v2', "
+                f"cable='moordyn')); the batched env runs cable='chain'"
+            )
         super().__init__(num_envs=num_envs, **kwargs)
         t = self.template
         self._waves = np.zeros((self.num_envs, t._waves.shape[1]))

@@ -14,14 +14,13 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
-from numba import njit
-from scipy.integrate import solve_ivp
 
-from towfish_env.physics import dynamics
 from towfish_env.sea.tow import chain
 from towfish_env.sea.tow.rig import RHO, Line, TowRig
 
@@ -46,6 +45,8 @@ def _strain(line: Line, t: float) -> float:
 def continuous_shape(rig: TowRig, vbar: float, fbar: float, nose: tuple[float, float], points: int = 201) -> dict:
     """Positions along both cables of the continuous model: {"secondary": (s, x, z), "primary": (s, x, z),
     "depressor": (x, z), "stern": (x, z), "stern_tension": T}. Floats are not modelled here."""
+    from scipy.integrate import solve_ivp  # here: the env imports this module for MoorDynTow
+
     if rig.floats:
         raise ValueError("continuous_shape: floats are not modelled; use a rig without floats")
 
@@ -184,57 +185,59 @@ ID LineType AttachA AttachB UnstrLen NumSegs LineOutputs
     return path
 
 
-@njit(cache=True)
-def _fish_steps(x, xi, vbar, fx, fz, p, h, n, out):
-    """n RK4 steps of TowFish-v1's fish (fins and mass at rest) with the world force (fx, fz) at the
-    nose held; ξ integrated alongside. Returns ξ."""
-    k1 = np.empty(7)
-    k2 = np.empty(7)
-    k3 = np.empty(7)
-    k4 = np.empty(7)
-    xt = np.empty(7)
-    for _ in range(n):
-        q = np.empty(4)
-        for stage in range(4):
-            src = x
-            if stage == 1:
-                for i in range(7):
-                    xt[i] = x[i] + 0.5 * h * k1[i]
-                src = xt
-            elif stage == 2:
-                for i in range(7):
-                    xt[i] = x[i] + 0.5 * h * k2[i]
-                src = xt
-            elif stage == 3:
-                for i in range(7):
-                    xt[i] = x[i] + h * k3[i]
-                src = xt
-            kk = k1 if stage == 0 else (k2 if stage == 1 else (k3 if stage == 2 else k4))
-            ct = math.cos(src[1])
-            st = math.sin(src[1])
-            f1 = fx * ct - fz * st
-            f3 = fx * st + fz * ct
-            dynamics._rhs_towed(src, vbar, 0.0, 0.0, p, kk, True, f1, f3, -0.5 * p[dynamics.P_L] * f3)
-            q[stage] = (vbar + src[3]) * ct + src[4] * st - vbar
-        for i in range(7):
-            x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-        xi += h / 6.0 * (q[0] + 2.0 * q[1] + 2.0 * q[2] + q[3])
-        dynamics._apply_rail_stop(x, p)
-    return xi
+DTM = 5e-4
+"""MoorDyn's own RK4 step dtM (s): the step of the agreement in docs/waves.md."""
+
+
+class MoorDynError(RuntimeError):
+    """MoorDyn refused a step or returned a non-finite force, or its state is not laid out as read here."""
+
+
+@contextmanager
+def _quiet():
+    """The process's stdout and stderr (file descriptors 1 and 2) sent to the null device: MoorDyn's
+    Create prints its banner and the entities it loaded before a verbosity can be set."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = [os.dup(1), os.dup(2)]
+    null = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(null, 1)
+        os.dup2(null, 2)
+        yield
+    finally:
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in (*saved, null):
+            os.close(fd)
 
 
 class MoorDynTow:
     """The rig in MoorDyn at tow speed V̄, ends at the static shape of the fish frame.
 
     ``stern``, ``nose``: mean positions (fish frame); ``guesses``: MoorDyn's starting points for the
-    free points (depressor, floats) by chain node index. :meth:`settle` lets the lines come to rest with both ends held;
-    :meth:`run` steps it with a moving stern and optionally the passive fish in the loop."""
+    free points (depressor, floats) by chain node index. ``initial_conditions``: run MoorDyn's own
+    initial-condition solver in Init (False: skip it, for a state set by :meth:`set_free_nodes`).
+    :meth:`settle` lets the lines come to rest with both ends held; :meth:`step` advances them
+    with the ends moved. The free nodes' states are read and written in the chain's order and
+    layout (x, z, ẋ, ż of nodes 1..S−1, :mod:`towfish_env.sea.tow.system`'s tow block), through
+    MoorDyn's serialized state (MoorDyn 2.7's layout, checked on construction)."""
 
-    def __init__(self, rig: TowRig, vbar: float, stern, nose, guesses: dict, dtm: float = 5e-4) -> None:
+    def __init__(self, rig: TowRig, vbar: float, stern, nose, guesses: dict, dtm: float = DTM,
+                 initial_conditions: bool = True) -> None:  # fmt: skip
         import moordyn
 
         self.moordyn = moordyn
+        self.system = None
         self._dir = tempfile.TemporaryDirectory(prefix="towfish_moordyn_")
+        try:
+            self._build(rig, vbar, stern, nose, guesses, dtm, initial_conditions)
+        except BaseException:
+            self.close()
+            raise
+
+    def _build(self, rig, vbar, stern, nose, guesses, dtm, initial_conditions) -> None:
+        md = self.moordyn
         folder = Path(self._dir.name)
         self.z0 = stern[1] - STERN_DEPTH
         self.vbar = vbar
@@ -244,14 +247,44 @@ class MoorDynTow:
         cwd = os.getcwd()
         os.chdir(folder)  # MoorDyn reads the current profile and tables beside the input file
         try:
-            self.system = moordyn.Create(str(path))
-            moordyn.SetVerbosity(self.system, moordyn.LEVEL_ERR) if hasattr(moordyn, "SetVerbosity") else None
-            moordyn.Init(self.system, self._coupled(self.stern, self.nose), [0.0] * 6)
+            with _quiet():
+                self.system = md.Create(str(path))
+            md.SetVerbosity(self.system, md.LEVEL_NONE)  # failures are reported through MoorDynError
+            init = md.Init if initial_conditions else md.Init_NoIC
+            if init(self.system, self._coupled(self.stern, self.nose), [0.0] * 6) != md.ERRCODE_SUCCESS:
+                raise MoorDynError("MoorDyn's Init failed for this rig")
         finally:
             os.chdir(cwd)
         self.t = 0.0
-        self.lines = [moordyn.GetLine(self.system, i + 1) for i in range(moordyn.GetNumberLines(self.system))]
-        self.depressor = moordyn.GetPoint(self.system, 2)
+        self.lines = [md.GetLine(self.system, i + 1) for i in range(md.GetNumberLines(self.system))]
+        self.points = [md.GetPoint(self.system, i + 1) for i in range(md.GetNumberPoints(self.system))]
+        self.depressor = self.points[1]
+        dep = rig.primary.segments
+        n_seg = dep + rig.secondary.segments
+        self.cuts = [0, dep, *sorted(k for k, _ in chain.float_nodes(rig)), n_seg]
+        """Chain node of each MoorDyn point (stern, depressor, floats, nose); line j runs cuts[j]..cuts[j+1]."""
+        self._starts = self._layout(np.frombuffer(md.Serialize(self.system), dtype=np.uint64))
+
+    def _layout(self, words: np.ndarray) -> list[int]:
+        """Word offsets, in the serialized state, of each point's (x, y, z, ẋ, ẏ, ż) and of each line's
+        (N − 1) × 6 interior node states (the time integrator's current state comes after the count
+        of waves-time words and the time)."""
+        md = self.moordyn
+        shapes = [(1, 6)] * len(self.points) + [(md.GetLineN(line) - 1, 6) for line in self.lines]
+        i = 2
+        if int(words[i]) != len(shapes):
+            raise MoorDynError(f"MoorDyn's serialized state holds {int(words[i])} entities, expected {len(shapes)}")
+        i += 1
+        starts = []
+        for rows, cols in shapes:
+            if (int(words[i]), int(words[i + 1])) != (rows, cols):
+                raise MoorDynError(f"MoorDyn's serialized state is not laid out as MoorDyn 2.7's (at word {i})")
+            starts.append(i + 2)
+            i += 2 + rows * cols
+        first = np.array(md.GetLineNodePos(self.lines[0], 1))
+        if not np.allclose(words[starts[len(self.points)] : starts[len(self.points)] + 3].view(np.float64), first):
+            raise MoorDynError("MoorDyn's serialized state does not hold the primary line's node positions")
+        return starts
 
     def _coupled(self, stern, nose):
         return [stern[0], 0.0, -(stern[1] - self.z0), nose[0], 0.0, -(nose[1] - self.z0)]
@@ -259,10 +292,51 @@ class MoorDynTow:
     def _vel(self, vs, vn):
         return [vs[0], 0.0, -vs[1], vn[0], 0.0, -vn[1]]
 
+    def _rows(self):
+        """(word offset, chain node) of each free node's state row."""
+        n_pts = len(self.points)
+        for j in range(1, n_pts - 1):
+            yield self._starts[j], self.cuts[j]
+        for j, start in enumerate(self._starts[n_pts:]):
+            for i in range(self.cuts[j + 1] - self.cuts[j] - 1):
+                yield start + 6 * i, self.cuts[j] + 1 + i
+
+    def save(self) -> bytes:
+        """MoorDyn's whole state (restored by :meth:`load`)."""
+        return self.moordyn.Serialize(self.system)
+
+    def load(self, state: bytes, t: float | None = None) -> None:
+        """Restore a state of :meth:`save` (and the clock: ``t``, or the saved one)."""
+        self.moordyn.Deserialize(self.system, state)
+        self.t = float(np.frombuffer(state, dtype=np.float64, count=2)[1]) if t is None else t
+
+    def free_nodes(self, state: bytes | None = None) -> np.ndarray:
+        """(S − 1, 4): x, z, ẋ, ż (fish frame) of chain nodes 1..S−1 in ``state`` (default: now)."""
+        f = np.frombuffer(self.save() if state is None else state, dtype=np.float64)
+        out = np.empty((self.cuts[-1] - 1, 4))
+        for a, k in self._rows():
+            out[k - 1] = (f[a], self.z0 - f[a + 2], f[a + 3], -f[a + 5])
+        return out
+
+    def set_free_nodes(self, nodes: np.ndarray, t: float = 0.0) -> None:
+        """Put chain nodes 1..S−1 at ``nodes`` ((S − 1, 4): x, z, ẋ, ż, fish frame), the clock at ``t``."""
+        f = np.frombuffer(self.save(), dtype=np.float64).copy()
+        f[1] = t
+        for a, k in self._rows():
+            x, z, vx, vz = nodes[k - 1]
+            f[a : a + 6] = (x, 0.0, self.z0 - z, vx, 0.0, -vz)
+        self.load(f.tobytes(), t)
+
     def step(self, stern, stern_v, nose, nose_v, dt: float) -> tuple[np.ndarray, np.ndarray]:
-        """Advance dt with the ends' positions and velocities at the step's start (fish frame);
-        returns the lines' forces on (stern, nose) in the fish frame."""
-        f = self.moordyn.Step(self.system, self._coupled(stern, nose), self._vel(stern_v, nose_v), self.t, dt)
+        """Advance dt with the ends' positions and velocities at the step's start (fish frame; MoorDyn
+        moves them at those velocities through the step); returns the lines' forces on (stern, nose)
+        in the fish frame at the step's end. MoorDynError if MoorDyn fails or a force is not finite."""
+        try:
+            f = self.moordyn.Step(self.system, self._coupled(stern, nose), self._vel(stern_v, nose_v), self.t, dt)
+        except RuntimeError as err:
+            raise MoorDynError(f"MoorDyn step at t = {self.t:.4g} s failed: {err}") from err
+        if not all(math.isfinite(v) for v in f):
+            raise MoorDynError(f"MoorDyn step at t = {self.t:.4g} s returned a non-finite force {f}")
         self.t += dt
         return np.array([f[0], -f[2]]), np.array([f[3], -f[5]])
 
@@ -284,10 +358,22 @@ class MoorDynTow:
         return [res[0], np.concatenate([res[1]] + [r[1:] for r in res[2:]])]
 
     def nose_tension(self) -> float:
-        """Tension of the secondary cable's last segment at the nose (N)."""
+        """Tension (with the internal damping) of the secondary cable's last segment at the nose (N)."""
         last = self.lines[-1]
         n = self.moordyn.GetLineN(last)
         return float(np.linalg.norm(self.moordyn.GetLineNodeTen(last, n)))
+
+    def stern_tension(self) -> float:
+        """Tension (with the internal damping) of the primary cable's first segment at the stern (N)."""
+        return float(np.linalg.norm(self.moordyn.GetLineNodeTen(self.lines[0], 0)))
+
+    def nose_stretch(self) -> float:
+        """Length of the last segment over its unstretched length, minus 1 (≤ 0: slack)."""
+        last = self.lines[-1]
+        n = self.moordyn.GetLineN(last)
+        a = np.array(self.moordyn.GetLineNodePos(last, n - 1))
+        b = np.array(self.moordyn.GetLineNodePos(last, n))
+        return float(np.linalg.norm(b - a) / (self.moordyn.GetLineUnstretchedLength(last) / n) - 1.0)
 
     def depressor_position(self) -> np.ndarray:
         """Depressor (x, z) in the fish frame."""
@@ -295,39 +381,8 @@ class MoorDynTow:
         return np.array([pos[0], self.z0 - pos[2]])
 
     def close(self) -> None:
-        """Free MoorDyn's system and the temporary folder."""
+        """Free MoorDyn's system and the temporary folder (idempotent)."""
         if self.system is not None:
             self.moordyn.Close(self.system)
             self.system = None
         self._dir.cleanup()
-
-    def run_fish(self, fish_x: np.ndarray, xi: float, p: np.ndarray, stern_motion, seconds: float,
-                 coupling_dt: float = 0.01, fish_sub: int = 2, record_dt: float = 0.1) -> dict:  # fmt: skip
-        """Passive TowFish-v1 fish on the MoorDyn lines, the stern moved by ``stern_motion(t) ->
-        (dz, dvz)`` (heave only, m down). Records every ``record_dt``: nose tension, depressor z,
-        fish pitch and depth."""
-        x = np.array(fish_x, dtype=float)
-        half_l = 0.5 * p[dynamics.P_L]
-        n_rec = round(record_dt / coupling_dt)
-        rec = {"t": [], "tension": [], "slack": [], "depressor_z": [], "theta": [], "depth": []}
-        n_steps = round(seconds / coupling_dt)
-        vbar = self.vbar
-        for k in range(n_steps):
-            t = k * coupling_dt
-            dz, dvz = stern_motion(t)
-            ct, st = math.cos(x[1]), math.sin(x[1])
-            v1 = vbar + x[3]
-            v3n = x[4] - half_l * x[2]
-            nose = (xi + half_l * ct, x[0] - half_l * st)
-            nose_v = (v1 * ct + v3n * st - vbar, -v1 * st + v3n * ct)
-            stern = self.stern + np.array([0.0, dz])  # heave only, as the env
-            _, fn = self.step(stern, (0.0, dvz), nose, nose_v, coupling_dt)
-            xi = _fish_steps(x, xi, vbar, fn[0], fn[1], p, coupling_dt / fish_sub, fish_sub, x)
-            if (k + 1) % n_rec == 0:
-                rec["t"].append(t + coupling_dt)
-                rec["tension"].append(float(np.hypot(*fn)))  # the load on the fish, as the env's tension_N
-                rec["slack"].append(self.nose_tension() <= 0.0)
-                rec["depressor_z"].append(self.depressor_position()[1])
-                rec["theta"].append(x[1])
-                rec["depth"].append(x[0])
-        return {k: np.asarray(v) for k, v in rec.items()}
