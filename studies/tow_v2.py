@@ -12,14 +12,13 @@ Passive fish (zero action), kicks off, fish started at trim; statistics after a 
 from __future__ import annotations
 
 import argparse
-import math
 import time
 
 import numpy as np
 
-from towfish_env import cable
+from towfish_env.envs.towfish_waves_v2 import TowFishWavesV2Env
+from towfish_env.sea import cable
 from towfish_env.sea.tow import rig as R
-from towfish_env.towfish_waves_v2 import TowFishWavesV2Env
 
 SKIP_S = 30.0
 
@@ -35,13 +34,16 @@ def run(rig: R.TowRig, speed: float, sea_state: int | None, seed: int, seconds: 
     rec["stern_z_m"] = np.empty(n)
     a = np.zeros(env.action_space.shape)
     t0 = time.perf_counter()
-    for k in range(n):
-        _, _, term, _, info = env.step(a)
-        for key in keys:
-            rec[key][k] = info[key]
-        rec["stern_z_m"][k] = env._waves[0, cable.W_DEP1 + 1]
-        if term:
-            raise RuntimeError(f"episode ended at step {k}: {info.get('failure')}")
+    try:
+        for k in range(n):
+            _, _, term, _, info = env.step(a)
+            for key in keys:
+                rec[key][k] = info[key]
+            rec["stern_z_m"][k] = env._waves[0, cable.W_DEP1 + 1]
+            if term:
+                raise RuntimeError(f"episode ended at step {k}: {info.get('failure')} {info.get('moordyn_error', '')}")
+    finally:
+        env.close()
     us = (time.perf_counter() - t0) / n * 1e6
     skip = round(SKIP_S / env.dt)
     out = {k: v[skip:] for k, v in rec.items()}
@@ -134,7 +136,7 @@ def main() -> None:
     m = sub.add_parser("moordyn")
     m.add_argument("--seed", type=int, default=0)
     m.add_argument("--seconds", type=float, default=330.0)
-    m.add_argument("--settle", type=float, default=200.0)
+    m.add_argument("--settle", type=float, default=200.0, help="calm shape: MoorDyn's settling time (s)")
     args = ap.parse_args()
     {"convergence": convergence, "rigs": rigs, "moordyn": moordyn_cmd, "attenuation": attenuation}[args.cmd](args)
 
@@ -179,55 +181,12 @@ def moordyn_static(rg: R.TowRig, vbar: float, fbar: float, settle_s: float = 200
         md.close()
 
 
-def moordyn_sea(rg: R.TowRig, speed: float, sea_state: int, seed: int, seconds: float, settle_s: float = 200.0,
-                dtm: float = 5e-4, coupling_dt: float = 0.01) -> tuple[dict, dict, float]:  # fmt: skip
-    """The env's passive episode and the same sea on the MoorDyn lines with the same fish:
-    (v2 records, MoorDyn records, MoorDyn's wall seconds per simulated second)."""
-    from towfish_env import dynamics
-
-    env = TowFishWavesV2Env(sea_state=sea_state, speed=speed, rig=rg, kick_rate=0.0, initial_pitch_deg=0.0,
-                            pitch_fail_deg=90.0, depth_fail=1e3)  # fmt: skip
-    env.reset(seed=seed)
-    row = env._waves[0]
-    n = int(row[cable.W_NCOMP])
-    b = cable.W_HEAD
-    q = row[b + 2 * n : b + 3 * n] + 1j * row[b + 3 * n : b + 4 * n]  # stern heave amplitudes at t = 0
-    we = row[b + 6 * n : b + 7 * n].copy()
-    ramp_t = env.wave_ramp_s
-
-    def stern(t):
-        rot = q * np.exp(1j * we * t)
-        z, vz = float(rot.real.sum()), float((1j * we * rot).real.sum())
-        if t < ramp_t:
-            a = math.pi / ramp_t
-            r, rd = 0.5 * (1 - math.cos(a * t)), 0.5 * a * math.sin(a * t)
-            return r * z, r * vz + rd * z
-        return z, vz
-
-    fbar = env.params.tow_force(speed)
-    p = env._cfg[: dynamics.N_PARAMS].copy()
-    x0 = env._work[0, :7].copy()
-    xi0 = float(row[cable.W_XI])
-    nose = (xi0 + 0.5 * env.params.length, 0.0)
+def moordyn_sea(rg: R.TowRig, speed: float, sea_state: int, seed: int, seconds: float) -> tuple[dict, dict, float]:
+    """The env's passive episode on its default chain and with ``cable="moordyn"`` (the same sea, fish
+    and static start): (chain records, MoorDyn records, MoorDyn's µs per step)."""
     ours = run(rg, speed, sea_state, seed, seconds)
-    md, *_ = moordyn_model(rg, speed, fbar, nose=nose, dtm=dtm)
-    try:
-        md.settle(settle_s)
-        md.t = 0.0
-        t0 = time.perf_counter()
-        rec = md.run_fish(x0, xi0, p, stern, seconds, coupling_dt=coupling_dt)
-        wall = (time.perf_counter() - t0) / seconds
-    finally:
-        md.close()
-    skip = round(SKIP_S / 0.1)
-    theirs = {
-        "tension_N": rec["tension"][skip:],
-        "cable_slack": rec["slack"][skip:],
-        "depressor_z_m": rec["depressor_z"][skip:],
-        "theta_deg": np.degrees(rec["theta"][skip:]),
-        "depth_m": rec["depth"][skip:],
-    }
-    return ours, theirs, wall
+    theirs = run(rg, speed, sea_state, seed, seconds, cable="moordyn")
+    return ours, theirs, theirs["us_per_step"]
 
 
 def moordyn_cmd(args) -> None:
@@ -244,14 +203,14 @@ def moordyn_cmd(args) -> None:
     print("| V̄ | model | T mean (N) | σ_T (N) | T max (N) | slack % | σ_zd (m) | σ_θ (°) | σ_depth (m) |")
     print("|---:|---|---:|---:|---:|---:|---:|---:|---:|")
     for speed in (0.5, 3.0):
-        ours, theirs, wall = moordyn_sea(rg, speed, 5, args.seed, args.seconds, settle_s=args.settle)
+        ours, theirs, md_us = moordyn_sea(rg, speed, 5, args.seed, args.seconds)
         for name, rec in (("v2", ours), ("MoorDyn", theirs)):
             s = stats(rec)
             print(
                 f"| {speed} | {name} | {s['T_mean']:.4g} | {s['T_std']:.4g} | {s['T_max']:.4g} | "
                 f"{s['slack_pct']:.3g} | {s['dep_z_std']:.4g} | {s['theta_std_deg']:.4g} | {s['depth_std']:.4g} |"
             )
-        cost = f"v2 {ours['us_per_step']:.0f} us/step, MoorDyn {wall * 1e6 * 0.1:.0f} us per 0.1 s"
+        cost = f"v2 {ours['us_per_step']:.0f} us/step, cable='moordyn' {md_us:.0f} us/step"
         print(f"<!-- {speed} m/s: {cost} -->", flush=True)
 
 

@@ -47,20 +47,18 @@ def test_calm_static_shape_default_rig(speed) -> None:
 @pytest.mark.slow
 @pytest.mark.parametrize("speed", [0.5, 3.0])
 def test_sea_state_5_statistics_agree(speed) -> None:
-    """A shortened sea-state-5 run (100 s after the 30 s start): tension mean and σ within 10 %, slack
-    within 5 points, depressor heave σ within 10 %, fish pitch and depth σ within 15 % (the goal's
-    10 % is for the full 300 s record in docs/waves.md). MoorDyn settles 400 s first: after 160 s
-    its remaining offset (≈ 1 cm) still starts a slow depth transient that moves σ_depth at 3 m/s
-    by 25 % over a 100 s record."""
-    ours, theirs, _ = tow_v2.moordyn_sea(R.floated_rig(), speed, 5, 0, 130.0, settle_s=400.0)
+    """A shortened sea-state-5 run (100 s after the 30 s start), passive fish, the env on its chain and
+    with cable="moordyn" from the same static state: tension mean and σ, depressor heave σ, fish
+    pitch and depth σ within the goal's 10 %, slack within 5 points (docs/waves.md: 300 s records)."""
+    ours, theirs, _ = tow_v2.moordyn_sea(R.floated_rig(), speed, 5, 0, 130.0)
     a, b = tow_v2.stats(ours), tow_v2.stats(theirs)
     assert a["T_mean"] == pytest.approx(b["T_mean"], rel=0.10)
     assert a["T_std"] == pytest.approx(b["T_std"], rel=0.10)
     assert abs(a["slack_pct"] - b["slack_pct"]) <= 5.0
     assert a["dep_z_std"] == pytest.approx(b["dep_z_std"], rel=0.10)
-    assert a["theta_std_deg"] == pytest.approx(b["theta_std_deg"], rel=0.15)
-    assert a["depth_std"] == pytest.approx(b["depth_std"], rel=0.15)
-    assert np.isfinite(list(a.values())).all()
+    assert a["theta_std_deg"] == pytest.approx(b["theta_std_deg"], rel=0.10)
+    assert a["depth_std"] == pytest.approx(b["depth_std"], rel=0.10)
+    assert np.isfinite(list(a.values())).all() and np.isfinite(list(b.values())).all()
 
 
 # ---- TowFishWaves-v2 with cable="moordyn" ----------------------------------------------------------
@@ -88,8 +86,8 @@ def test_moordyn_env_agrees_with_the_chain_on_a_controlled_episode() -> None:
     over 300 s that moves every statistic by ≤ 0.4 % (docs/waves.md). Pointwise over this episode the
     gaps measured 0.37 % of the mean nose tension, 0.05° of pitch (0.5 % of its σ), 1.1 cm of depth
     (1.3 % of σ), 1.4 mm of depressor heave and 1 % of the mean stern tension (the stiff primary's
-    axial modes, damped by the implicit step); the bounds are 2.5-3× those. Against a 10 % change
-    of the secondary's stiffness the same comparison fails (the bounds discriminate)."""
+    axial modes, damped by the implicit step); the bounds are 2.7-3.4× those. The chain with a 10 %
+    stiffer secondary (low-load EA) is 3.3 % of the mean tension away: the bounds discriminate."""
     kw = {"sea_state": 5, "speed": 3.0, "wave_ramp_s": 2.0}
     chain_env = gym.make("TowFishWaves-v2", **kw)
     md_env = gym.make("TowFishWaves-v2", cable="moordyn", **kw)
@@ -114,7 +112,7 @@ def test_moordyn_env_agrees_with_the_chain_on_a_controlled_episode() -> None:
     other = gym.make("TowFishWaves-v2", rig=stiff, **kw)
     c = _episode(other, 3, 80)
     g2 = gaps(a, c)
-    assert g2["tension_N"] > 0.01 * a[:, col["tension_N"]].mean() or g2["depth_m"] > 0.03
+    assert g2["tension_N"] > 0.02 * a[:, col["tension_N"]].mean()  # measured 3.3 %: 9x the MoorDyn gap
 
 
 def test_moordyn_env_calm_tow_is_an_equilibrium() -> None:

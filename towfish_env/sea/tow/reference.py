@@ -16,6 +16,7 @@ import math
 import os
 import sys
 import tempfile
+import weakref
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -235,6 +236,8 @@ class MoorDynTow:
         except BaseException:
             self.close()
             raise
+        # an instance dropped without close() still frees MoorDyn and the folder when collected
+        self._release = weakref.finalize(self, _release, moordyn, self.system, self._dir)
 
     def _build(self, rig, vbar, stern, nose, guesses, dtm, initial_conditions) -> None:
         md = self.moordyn
@@ -382,7 +385,15 @@ class MoorDynTow:
 
     def close(self) -> None:
         """Free MoorDyn's system and the temporary folder (idempotent)."""
-        if self.system is not None:
+        release = getattr(self, "_release", None)
+        if release is not None:
+            release()
+        elif self.system is not None:  # a failed construction
             self.moordyn.Close(self.system)
-            self.system = None
+        self.system = None
         self._dir.cleanup()
+
+
+def _release(moordyn, system, folder: tempfile.TemporaryDirectory) -> None:
+    moordyn.Close(system)
+    folder.cleanup()
