@@ -173,6 +173,10 @@ def test_moordyn_env_refuses_what_does_not_apply() -> None:
     with pytest.raises(ValueError, match=r"cable='moordyn' is supported by the single env only"):
         gym.make_vec("TowFishWaves-v2", 2, vectorization_mode="vector_entry_point", cable="moordyn")
     assert TowFishWavesV2Env().cable == "chain" and TowFishWavesV2Env().integrator == "implicit"
+    two = R.TowRig(floats=(R.FLOAT, R.Float(position=15.5, buoyancy=5.0, volume=0.001)))
+    TowFishWavesV2Env(rig=two)  # the chain sums them on one node
+    with pytest.raises(ValueError, match=r"rig.floats: positions \[15.0, 15.5\] m put two floats on one node"):
+        TowFishWavesV2Env(rig=two, cable="moordyn")  # MoorDyn would abort the process on a line of no segments
 
 
 def test_a_failed_moordyn_step_ends_the_episode_cleanly() -> None:

@@ -30,7 +30,7 @@ from towfish_env.physics.parameters import Vessel, check_flag, check_range
 from towfish_env.sea import cable, waves
 from towfish_env.sea.cable import waves_width
 from towfish_env.sea.tow import chain, system
-from towfish_env.sea.tow.reference import MoorDynError, MoorDynTow
+from towfish_env.sea.tow.reference import MoorDynError, MoorDynTow, check_moordyn_rig
 from towfish_env.sea.tow.rig import TowRig, rig_arg
 
 MODEL_TOW = 3.0
@@ -141,6 +141,8 @@ class TowFishWavesV2Env(TowFishWavesEnv):
         self.rig = rig_arg(rig)
         if not isinstance(cable, str) or cable not in CABLES:
             raise ValueError(f"cable={cable!r} is not allowed; choose one of {CABLES}")
+        if cable == "moordyn":
+            check_moordyn_rig(self.rig)
         if cable == "moordyn" and integrator is not None:
             raise ValueError(
                 f"integrator={integrator!r} applies to cable='chain' only: with cable='moordyn' MoorDyn integrates "

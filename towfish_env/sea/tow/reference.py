@@ -108,6 +108,20 @@ def _line_type(name: str, line: Line, folder: Path) -> str:
     )
 
 
+def check_moordyn_rig(rig: TowRig) -> None:
+    """Refuse (ValueError naming the field) a rig MoorDyn cannot be given: it splits the secondary cable
+    at each float, so two floats on one chain node would leave a line of no segments, on which MoorDyn
+    aborts the whole process."""
+    ks = [k for k, _ in chain.float_nodes(rig)]
+    if len(set(ks)) != len(ks):
+        l0 = rig.secondary.length / rig.secondary.segments
+        pos = sorted(f.position for f in rig.floats)
+        raise ValueError(
+            f"rig.floats: positions {pos} m put two floats on one node of the {l0:g} m secondary segments; "
+            f"MoorDyn needs one float per node: space them more than {l0:g} m apart or use more secondary.segments"
+        )
+
+
 def write_moordyn_input(
     folder: Path, rig: TowRig, vbar: float, stern: tuple[float, float], nose: tuple[float, float],
     guesses: dict, dtm: float, scheme: str = "RK4",
@@ -117,6 +131,7 @@ def write_moordyn_input(
     stern at −STERN_DEPTH. ``guesses``: starting positions of the free points by chain node index
     (the depressor, the floats). Floats split the secondary cable into lines joined at free points
     (MoorDyn's way of clamping a float on a line)."""
+    check_moordyn_rig(rig)
     z0 = stern[1] - STERN_DEPTH
 
     def zmd(z):
