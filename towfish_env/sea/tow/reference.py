@@ -6,8 +6,9 @@
   a continuous ODE, not the discrete nodes' balance of :func:`towfish_env.sea.tow.chain.static_march`.
 * :class:`MoorDynTow`: the same lines, depressor and ends built in MoorDyn (v2, C core with Python
   bindings) from a generated input file: coupled stern and nose points, a free depressor point, a
-  uniform current of −V̄ (the frame moving with the ship), and optionally TowFish-v1's fish in the
-  loop (its nose force from MoorDyn's coupled point, held over each coupling step).
+  uniform current of −V̄ (the frame moving with the ship); its free nodes read and written in the
+  chain's layout. TowFishWaves-v2's ``cable="moordyn"`` steps the fish on it
+  (:mod:`towfish_env.envs.towfish_waves_v2`).
 """
 
 from __future__ import annotations
