@@ -102,7 +102,7 @@ class TowFishWavesV2Env(TowFishWavesEnv):
     * ``cable``: ``"chain"`` (default): the compiled lumped-mass chain; ``"moordyn"``: MoorDyn
       (``pip install moordyn``, v2.7) carries the same lines, depressor and floats from the same
       static shape and the same seeded stern motion, the fish stepped here by RK4 on MoorDyn's nose
-      force, held over each sub-step (single env only; ≈ 300× slower, docs/waves.md). A failed or
+      force, held over each sub-step (single env only; ≈ 175× slower, docs/waves.md). A failed or
       non-finite MoorDyn step ends the episode as a non-finite state (the state restored) with the
       error in ``info["moordyn_error"]``. ``close()`` frees MoorDyn and its temporary input folder.
     * ``integrator`` (``cable="chain"`` only): ``"implicit"`` (default): per sub-step the fish by
