@@ -59,6 +59,7 @@ dynamics.step_batch(
 for env_id in ("TowFishWaves-v1", "TowFishWaves-v2"):
     step_single(env_id)
     step_vector(env_id)
+step_single("TowFishWaves-v2", cable="moordyn")  # its fish kernels (the lines are MoorDyn's)
 """,
 }
 
