@@ -161,7 +161,7 @@ def test_moordyn_env_same_seed_same_trajectory_and_reset_rebuilds_cleanly() -> N
 def test_moordyn_env_refuses_what_does_not_apply() -> None:
     with pytest.raises(ValueError, match=r"cable='moor' is not allowed; choose one of \('chain', 'moordyn'\)"):
         TowFishWavesV2Env(cable="moor")
-    with pytest.raises(ValueError, match="cable=3 is not allowed"):
+    with pytest.raises(TypeError, match=r"cable must be one of \('chain', 'moordyn'\), got 3 \(int\)"):
         TowFishWavesV2Env(cable=3)
     with pytest.raises(ValueError, match=r"integrator='rk4' applies to cable='chain' only"):
         TowFishWavesV2Env(cable="moordyn", integrator="rk4")

@@ -139,7 +139,9 @@ class TowFishWavesV2Env(TowFishWavesEnv):
     ) -> None:
         self._md: MoorDynTow | None = None
         self.rig = rig_arg(rig)
-        if not isinstance(cable, str) or cable not in CABLES:
+        if not isinstance(cable, str):
+            raise TypeError(f"cable must be one of {CABLES}, got {cable!r} ({type(cable).__name__})")
+        if cable not in CABLES:
             raise ValueError(f"cable={cable!r} is not allowed; choose one of {CABLES}")
         if cable == "moordyn":
             check_moordyn_rig(self.rig)
