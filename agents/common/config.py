@@ -235,13 +235,14 @@ class TrainConfig(_Strict):
             (self.env_id, self.extra_env_kwargs, "env_kwargs"),
             (self.eval_env(), self.eval_extra_kwargs(), "eval_env_kwargs"),
         ):
-            if env_id in ("TowFish-v1", "TowFishWaves-v1"):
+            if env_id in ("TowFish-v1", "TowFishWaves-v1", "TowFishWaves-v2"):
                 from towfish_env.envs.towfish_v1 import V1_LIMITS, V1_PHYSICS
 
                 env = self.env_kwargs()
                 missing = {k: v for k, v in {**V1_PHYSICS, **V1_LIMITS}.items() if env.get(k) != v}
                 if missing:
-                    what = {"TowFishWaves-v1": "waves", "TowFish-v1": "randomize"}[env_id] if extra else env_id
+                    what = {"TowFishWaves-v1": "waves", "TowFishWaves-v2": "waves", "TowFish-v1": "randomize"}
+                    what = what[env_id] if extra else env_id
                     raise ValueError(f"{what} needs TowFish-v1's physics in the env section ({env_id}); set {missing}")
             if env_id == "TowFish-v0" and not extra:
                 continue  # the env section was built as TowFish-v0 already
@@ -252,7 +253,7 @@ class TrainConfig(_Strict):
         # The deprecated attributes, readable from either spelling.
         if self.env_id == "TowFish-v1":
             self.randomize = self.extra_env_kwargs.get("randomize", False)
-        if self.env_id == "TowFishWaves-v1":
+        if self.env_id in ("TowFishWaves-v1", "TowFishWaves-v2"):
             self.waves = self.extra_env_kwargs.get("waves", self.extra_env_kwargs.get("sea_state"))
         return self
 
@@ -278,8 +279,8 @@ class TrainConfig(_Strict):
         return self
 
     def waves_kwargs(self) -> dict[str, Any]:
-        """The sea arguments of TowFishWaves-v1 (``sea_state`` or ``waves``), empty without waves."""
-        if self.env_id != "TowFishWaves-v1":
+        """The sea arguments of TowFishWaves-v1/v2 (``sea_state`` or ``waves``), empty without waves."""
+        if self.env_id not in ("TowFishWaves-v1", "TowFishWaves-v2"):
             return {}
         return {k: v for k, v in self.extra_env_kwargs.items() if k in ("sea_state", "waves")}
 

@@ -41,11 +41,15 @@ _TEMPLATE_KEYS = {
     "controllers",
 }
 _SUITE_KEYS = {"name", "version", "speeds", "scenarios", "goal_scenarios", "env_id"}
-ENV_IDS = ("TowFish-v0", "TowFish-v1", "TowFishWaves-v1")
+ENV_IDS = ("TowFish-v0", "TowFish-v1", "TowFishWaves-v1", "TowFishWaves-v2")
 """Env ids a suite may name (``env_id``, default TowFish-v0); only TowFish-v1 takes ``randomize``,
-only TowFishWaves-v1 the sea and cable arguments of :data:`WAVES_FIELDS`."""
+only the waves envs the sea and tow arguments of :data:`WAVES_FIELDS`."""
 WAVES_FIELDS = ("sea_state", "waves", "cable", "vessel", "primary_cable", "secondary_cable", "wave_ramp_s")
-_V1_PHYSICS_IDS = ("TowFish-v1", "TowFishWaves-v1")
+"""TowFishWaves-v1's sea and cable arguments."""
+WAVES_V2_FIELDS = ("sea_state", "waves", "vessel", "wave_ramp_s", "rig", "integrator", "n_substeps")
+"""TowFishWaves-v2's sea and tow arguments."""
+_WAVES_IDS = {"TowFishWaves-v1": WAVES_FIELDS, "TowFishWaves-v2": WAVES_V2_FIELDS}
+_V1_PHYSICS_IDS = ("TowFish-v1", "TowFishWaves-v1", "TowFishWaves-v2")
 _LIMIT_FIELDS = tuple(f.name for f in dataclasses.fields(ActuatorLimits))
 _DISTURBANCE_FIELDS = tuple(f.name for f in dataclasses.fields(Disturbances))
 
@@ -90,7 +94,7 @@ class Scenario:
         """True if episodes differ from one another (kicks on, a random initial pitch or drawn coefficients)."""
         kicks = float(self.env_kwargs.get("kick_rate", Disturbances().kick_rate)) > 0.0
         drawn = bool(self.env_kwargs.get("randomize", False))  # True, "bias" or a dict
-        sea = self.env_id == "TowFishWaves-v1" and self.env_kwargs.get("sea_state", 4) is not None
+        sea = self.env_id in _WAVES_IDS and self.env_kwargs.get("sea_state", 4) is not None
         return kicks or drawn or sea or not ({"initial_pitch_deg", "state"} & set(self.reset_options))
 
     @property
@@ -222,7 +226,7 @@ def load_suite(name_or_path: str | Path = DEFAULT_SUITE) -> Suite:
     templates = []
     seen_seeds: dict[int, str] = {}
     allowed_env = set(_LIMIT_FIELDS) | set(_DISTURBANCE_FIELDS) | ({"randomize"} if env_id == "TowFish-v1" else set())
-    allowed_env |= set(WAVES_FIELDS) if env_id == "TowFishWaves-v1" else set()
+    allowed_env |= set(_WAVES_IDS.get(env_id, ()))
     allowed_env |= set(BIAS_LIMITS) if env_id == "TowFish-v1" else set()  # the asymmetries
     for t in raw["scenarios"]:
         tid = t.get("id", "?")
@@ -261,7 +265,7 @@ def load_suite(name_or_path: str | Path = DEFAULT_SUITE) -> Suite:
             from towfish_env.envs.towfish_v1 import check_randomize
 
             check_randomize(t["env_kwargs"]["randomize"])
-        if env_id == "TowFishWaves-v1":
+        if env_id in _WAVES_IDS:
             from towfish_env.envs.towfish_waves_v1 import check_sea
 
             kw = t["env_kwargs"]

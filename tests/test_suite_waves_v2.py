@@ -1,0 +1,48 @@
+"""suite_v6_waves_v2: suite_v4_waves's scenarios and seeds on TowFishWaves-v2 (docs/waves.md)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from towfish_agents.evaluation.scenarios import load_suite
+
+
+def test_v2_suite_is_the_v4_scenarios_on_the_dynamic_tow() -> None:
+    v4, v6 = load_suite("suite_v4_waves"), load_suite("suite_v6_waves_v2")
+    assert v6.env_id == "TowFishWaves-v2" and v4.env_id == "TowFishWaves-v1"
+    assert v6.speeds == v4.speeds and v6.goal_scenarios == v4.goal_scenarios == ("ss5", "ss5_kicks")
+    for speed in v6.speeds:
+        for a, b in zip(v4.scenarios(speed), v6.scenarios(speed), strict=True):
+            assert (a.id, a.seeds, a.env_kwargs, a.reset_options) == (b.id, b.seeds, b.env_kwargs, b.reset_options)
+            assert b.random and b.params == a.params and b.limits == a.limits  # v1's fish, v1's nominal model
+
+
+@pytest.mark.parametrize("speed", [0.5, 3.0])
+def test_v2_suite_builds_the_v2_env_and_meets_v1_s_sea(speed: float) -> None:
+    from towfish_env.envs.towfish_waves_v2 import TowFishWavesV2Env
+
+    (scenario,) = load_suite("suite_v6_waves_v2").scenarios(speed, episodes=1, only=["ss5_kicks"])
+    (same_v1,) = load_suite("suite_v4_waves").scenarios(speed, episodes=1, only=["ss5_kicks"])
+    env, env_v1 = scenario.make_env("both"), same_v1.make_env("both")
+    assert isinstance(env.unwrapped, TowFishWavesV2Env)
+    _, info = env.reset(seed=scenario.seeds[0], options=scenario.reset_options)
+    env_v1.reset(seed=same_v1.seeds[0], options=same_v1.reset_options)
+    assert info["tension_N"] > 0.0 and env.unwrapped.sea.code == 5
+    # Both resets draw the sea last, by waves.realize(sea, np_random): the same sea spec, the same draws.
+    assert env.unwrapped.sea == env_v1.unwrapped.sea
+    assert env.unwrapped.np_random.bit_generator.state == env_v1.unwrapped.np_random.bit_generator.state
+    env.close()
+    env_v1.close()
+
+
+def test_v2_suite_takes_the_tow_arguments_and_refuses_v1_s_cable(tmp_path) -> None:
+    text = Path(load_suite("suite_v6_waves_v2").source).read_text()
+    rigged = tmp_path / "rigged.yaml"
+    rigged.write_text(text.replace("{sea_state: 5, kick_rate: 0.0,", "{sea_state: 5, rig: lazy, kick_rate: 0.0,"))
+    assert load_suite(rigged).scenarios(3.0, only=["ss5"])[0].env_kwargs["rig"] == "lazy"
+    cabled = tmp_path / "cabled.yaml"
+    cabled.write_text(text.replace("{sea_state: 5, kick_rate: 0.0,", "{sea_state: 5, cable: constant, kick_rate: 0.0,"))
+    with pytest.raises(ValueError, match=r"scenario 'ss5': env_kwargs \['cable'\] not allowed"):
+        load_suite(cabled)
