@@ -46,3 +46,16 @@ def test_v2_suite_takes_the_tow_arguments_and_refuses_v1_s_cable(tmp_path) -> No
     cabled.write_text(text.replace("{sea_state: 5, kick_rate: 0.0,", "{sea_state: 5, cable: constant, kick_rate: 0.0,"))
     with pytest.raises(ValueError, match=r"scenario 'ss5': env_kwargs \['cable'\] not allowed"):
         load_suite(cabled)
+
+
+def test_v2_training_config_names_its_env_and_needs_v1_physics(tmp_path) -> None:
+    from towfish_agents.common.config import load_config
+
+    path = Path(__file__).resolve().parents[1] / "configs" / "ppo_residual_waves_v2.yaml"
+    cfg = load_config(path)
+    assert cfg.env_id == "TowFishWaves-v2" and cfg.waves_kwargs() == {"sea_state": 5} and cfg.waves == 5
+    assert cfg.residual is not None and cfg.residual.variant == "clipped"
+    v0_fish = tmp_path / "v0_fish.yaml"
+    v0_fish.write_text(path.read_text().replace("  tail_pitch_damping: true\n", ""))
+    with pytest.raises(ValueError, match=r"waves needs TowFish-v1's physics in the env section \(TowFishWaves-v2\)"):
+        load_config(v0_fish)
