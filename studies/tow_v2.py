@@ -157,10 +157,11 @@ def moordyn_model(rg: R.TowRig, vbar: float, fbar: float, nose=(1.0, 0.0), dtm: 
     """MoorDynTow with the ends at the static shape and the free points started ``offset`` m away."""
     from towfish_env.sea.tow import chain, reference
 
-    px, pz, tens, dep = static_positions(rg, vbar, fbar, nose)
-    guesses = {dep: (px[dep] + offset, pz[dep] + offset)}
-    for k, _ in chain.float_nodes(rg):
-        guesses[k] = (px[k] + offset, pz[k] - offset)
+    px, pz, tens, _dep = static_positions(rg, vbar, fbar, nose)
+    floats = {k for k, _ in chain.float_nodes(rg)}
+    guesses = {
+        k: (px[k] + offset, pz[k] + (-offset if k in floats else offset)) for k in reference.free_point_nodes(rg)
+    }
     md = reference.MoorDynTow(rg, vbar, (px[0], pz[0]), (px[-1], pz[-1]), guesses, dtm=dtm)
     return md, px, pz, tens
 

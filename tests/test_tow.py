@@ -173,3 +173,41 @@ def test_bad_rigs_name_the_field() -> None:
         chain.pack(R.TowRig(floats=(R.Float(position=10.0, buoyancy=50.0, volume=0.0),)))
     with pytest.raises(ValueError, match="rig="):
         R.rig_arg("taut")
+    with pytest.raises(ValueError, match="sections: lengths sum to 40 m"):
+        dataclasses.replace(R.secondary_cable(), sections=((30.0, 10), (10.0, 10)))
+    with pytest.raises(ValueError, match="sections: segments sum to 19"):
+        dataclasses.replace(R.secondary_cable(), segments=20, sections=((35.0, 9), (15.0, 10)))
+    with pytest.raises(ValueError, match=r"sections\[1\] segments"):
+        dataclasses.replace(R.secondary_cable(), segments=20, sections=((35.0, 20), (15.0, 0)))
+    with pytest.raises(TypeError, match="sections must be a tuple"):
+        dataclasses.replace(R.secondary_cable(), sections=[(50.0, 20)])
+
+
+def test_graded_lines_pack_their_sections() -> None:
+    """A graded line's segment and node tables follow its sections: segment lengths l0 per section,
+    each node's mass the halves of its two segments (m' l0/2 each side), the joint of two sections a
+    split node, the float on the node nearest its position (the joint of the default secondary), the
+    total mass and weight those of the whole cables; refined(2) halves every segment."""
+    rg = R.floated_rig()
+    seg, node, dep = chain.pack(rg)
+    assert dep == 18 and seg.shape[0] == 18 + 28
+    expect = [30 / 8] * 8 + [12.0] * 10 + [35 / 16] * 16 + [1.25] * 12
+    np.testing.assert_allclose(seg[:, chain.S_L0], expect, rtol=1e-15)
+    mp, ms = rg.primary.mass_per_length, rg.secondary.mass_per_length
+    assert node[8, 0] == pytest.approx(mp * 30 / 16) and node[8, 5] == pytest.approx(mp * 6.0)
+    assert node[8, chain.N_SPLIT] == 1.0 and node[7, chain.N_SPLIT] == 0.0 and node[9, chain.N_SPLIT] == 0.0
+    ((k, _f),) = chain.float_nodes(rg)
+    assert k == 18 + 16 and node[k, chain.N_SPLIT] == 1.0
+    assert node[:, 0].sum() + node[:, 5].sum() == pytest.approx(150 * mp + 50 * ms, rel=1e-12)
+    weight = rg.primary.weight_per_length * 150 + rg.secondary.weight_per_length * 50 + rg.depressor.weight - 10.0
+    assert node[:, chain.N_WEIGHT].sum() == pytest.approx(weight, rel=1e-12)
+    fine = rg.refined(2, 2)
+    assert fine.primary.sections == ((30.0, 16), (120.0, 20)) and fine.secondary.segments == 56
+    np.testing.assert_allclose(chain.pack(fine)[0][:, chain.S_L0], np.repeat(expect, 2) / 2, rtol=1e-15)
+    # damping c = BA / l0 = ζ √(EA m') on every segment, whatever its length (MoorDyn's −ζ input)
+    np.testing.assert_allclose(seg[:18, chain.S_C], 0.5 * np.sqrt(4.5e6 * mp), rtol=1e-12)
+    # a uniform mesh written as sections packs to the same bits
+    uniform = rg.with_segments(secondary=20)
+    as_sections = dataclasses.replace(uniform, secondary=dataclasses.replace(uniform.secondary, sections=((50.0, 20),)))
+    for a, b in zip(chain.pack(uniform)[:2], chain.pack(as_sections)[:2], strict=True):
+        np.testing.assert_array_equal(a, b)

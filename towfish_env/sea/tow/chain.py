@@ -59,12 +59,35 @@ N_WIDTH = 14
 def float_nodes(rig: TowRig) -> list[tuple[int, object]]:
     """(node index, Float) of each float: the secondary-cable node nearest its position."""
     n_seg = rig.primary.segments + rig.secondary.segments
-    l0s = rig.secondary.length / rig.secondary.segments
     out = []
+    if rig.secondary.sections:  # arc length of each secondary node from the nose
+        arc = np.concatenate([[0.0], np.cumsum(rig.secondary.segment_lengths()[::-1])])
     for f in rig.floats:
-        k = n_seg - round(f.position / l0s)
+        if rig.secondary.sections:
+            k = n_seg - int(np.argmin(np.abs(arc - f.position)))
+        else:
+            k = n_seg - round(f.position / (rig.secondary.length / rig.secondary.segments))
         out.append((min(max(k, rig.primary.segments + 1), n_seg - 1), f))
     return out
+
+
+def _pack_section(seg, node, j, line, l0, count, ba) -> int:
+    """Rows of ``count`` segments of length l0 of ``line`` from segment ``j`` on; returns the next j."""
+    for _ in range(count):
+        seg[j] = (l0, line.soft_stiffness, line.axial_stiffness, line.knee_strain, line.knee_tension, ba / l0)
+        half = 0.5 * l0
+        vol = line.area * half
+        col = (half * line.mass_per_length, RHO * vol * line.normal_added_mass_coefficient,
+               RHO * vol * line.tangential_added_mass_coefficient,
+               0.5 * RHO * line.diameter * half * line.normal_drag_coefficient,
+               0.5 * RHO * math.pi * line.diameter * half * line.tangential_drag_coefficient)  # fmt: skip
+        node[j, N_HALF + 5 : N_HALF + 10] = col  # right half of node j
+        node[j + 1, N_HALF : N_HALF + 5] = col  # left half of node j + 1
+        w = line.weight_per_length * half
+        node[j, N_WEIGHT] += w
+        node[j + 1, N_WEIGHT] += w
+        j += 1
+    return j
 
 
 def pack(rig: TowRig) -> tuple[np.ndarray, np.ndarray, int]:
@@ -75,22 +98,12 @@ def pack(rig: TowRig) -> tuple[np.ndarray, np.ndarray, int]:
     node = np.zeros((n_seg + 1, N_WIDTH))
     j = 0
     for line in lines:
-        l0 = line.length / line.segments
-        for _ in range(line.segments):
-            seg[j] = (l0, line.soft_stiffness, line.axial_stiffness, line.knee_strain, line.knee_tension,
-                      line.damping_ba() / l0)  # fmt: skip
-            half = 0.5 * l0
-            vol = line.area * half
-            col = (half * line.mass_per_length, RHO * vol * line.normal_added_mass_coefficient,
-                   RHO * vol * line.tangential_added_mass_coefficient,
-                   0.5 * RHO * line.diameter * half * line.normal_drag_coefficient,
-                   0.5 * RHO * math.pi * line.diameter * half * line.tangential_drag_coefficient)  # fmt: skip
-            node[j, N_HALF + 5 : N_HALF + 10] = col  # right half of node j
-            node[j + 1, N_HALF : N_HALF + 5] = col  # left half of node j + 1
-            w = line.weight_per_length * half
-            node[j, N_WEIGHT] += w
-            node[j + 1, N_WEIGHT] += w
-            j += 1
+        for length, count in line.section_list():
+            if j > 0:  # a line's or a section's first node: each half on its own segment's tangent
+                node[j, N_SPLIT] = 1.0
+            l0 = length / count
+            ba = line.damping_ba() if not line.sections else line.damping_ba(l0)
+            j = _pack_section(seg, node, j, line, l0, count, ba)
     dep = rig.primary.segments
     d = rig.depressor
     node[dep, N_M_ISO] = d.mass + d.added_mass

@@ -12,6 +12,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 import os
 import tempfile
@@ -84,8 +85,8 @@ STERN_DEPTH = 10.0
 above the surface, and the stern heaves by metres."""
 
 
-def _line_type(name: str, line: Line, folder: Path) -> str:
-    ba = line.damping_ba()
+def _line_type(name: str, line: Line, folder: Path, segment_length: float | None = None) -> str:
+    ba = line.damping_ba(segment_length)
     if line.low_load_stiffness is None or line.low_load_stiffness == line.axial_stiffness:
         ea = f"{line.axial_stiffness:.12g}"
     else:  # the bilinear curve as MoorDyn's strain-tension lookup table
@@ -106,6 +107,32 @@ def _line_type(name: str, line: Line, folder: Path) -> str:
     )
 
 
+def free_point_nodes(rig: TowRig) -> list[int]:
+    """Chain nodes that are MoorDyn free points: the depressor, the joints of a graded line's sections
+    and the floats, in node order."""
+    cuts = {rig.primary.segments}
+    j = 0
+    for line in (rig.primary, rig.secondary):
+        for _length, n in line.section_list()[:-1]:
+            cuts.add(j + n)
+            j += n
+        j += line.section_list()[-1][1]
+    cuts.update(k for k, _ in chain.float_nodes(rig))
+    return sorted(cuts)
+
+
+def _segment_types(rig: TowRig) -> list[tuple[str, Line, float | None]]:
+    """Per chain segment: (MoorDyn line type name, line, segment length for BA or None: uniform)."""
+    out = []
+    for name, line in (("primary", rig.primary), ("secondary", rig.secondary)):
+        for k, (length, n) in enumerate(line.section_list()):
+            if line.sections:
+                out += [(f"{name}{k + 1}", line, length / n)] * n
+            else:
+                out += [(name, line, None)] * n
+    return out
+
+
 def write_moordyn_input(
     folder: Path, rig: TowRig, vbar: float, stern: tuple[float, float], nose: tuple[float, float],
     guesses: dict, dtm: float, scheme: str = "RK4",
@@ -113,8 +140,9 @@ def write_moordyn_input(
     """The MoorDyn input file (and its current profile and stiffness tables) for ``rig`` at V̄ in
     ``folder``; positions in the fish frame (x fwd, z down), converted to MoorDyn's z up with the
     stern at −STERN_DEPTH. ``guesses``: starting positions of the free points by chain node index
-    (the depressor, the floats). Floats split the secondary cable into lines joined at free points
-    (MoorDyn's way of clamping a float on a line)."""
+    (:func:`free_point_nodes`: the depressor, the joints of graded lines' sections, the floats).
+    Floats and section joints split a cable into lines joined at free points (MoorDyn's way of
+    clamping a float on a line; a joint is a point without mass, volume or drag)."""
     z0 = stern[1] - STERN_DEPTH
 
     def zmd(z):
@@ -129,33 +157,46 @@ def write_moordyn_input(
     d = rig.depressor
     dep = rig.primary.segments
     n_seg = dep + rig.secondary.segments
-    floats = sorted(chain.float_nodes(rig), key=lambda kf: kf[0])
+    floats = dict(chain.float_nodes(rig))
     points = [f"1 Coupled {stern[0]:.12g} 0 {zmd(stern[1]):.12g} 0 0 0 0"]
     g = guesses[dep]
     points.append(f"2 Free {g[0]:.12g} 0 {zmd(g[1]):.12g} {d.mass:.12g} {d.volume:.12g} {d.drag_area:.12g} "
                   f"{d.added_mass_coefficient:.12g}")  # fmt: skip
-    ids = [2]
-    for k, f in floats:
+    cuts = free_point_nodes(rig)
+    ids = {0: 1, dep: 2}
+    for k in cuts:
+        if k == dep:
+            continue
         g = guesses[k]
-        mass = RHO * f.volume - f.buoyancy / 9.81
-        points.append(f"{len(points) + 1} Free {g[0]:.12g} 0 {zmd(g[1]):.12g} {mass:.12g} {f.volume:.12g} "
-                      f"{f.drag_area:.12g} 0.5")  # fmt: skip
-        ids.append(len(points))
+        if k in floats:
+            f = floats[k]
+            mass = RHO * f.volume - f.buoyancy / 9.81
+            points.append(f"{len(points) + 1} Free {g[0]:.12g} 0 {zmd(g[1]):.12g} {mass:.12g} {f.volume:.12g} "
+                          f"{f.drag_area:.12g} 0.5")  # fmt: skip
+        else:
+            points.append(f"{len(points) + 1} Free {g[0]:.12g} 0 {zmd(g[1]):.12g} 0 0 0 0")
+        ids[k] = len(points)
     points.append(f"{len(points) + 1} Coupled {nose[0]:.12g} 0 {zmd(nose[1]):.12g} 0 0 0 0")
-    ids.append(len(points))
-    l0s = rig.secondary.length / rig.secondary.segments
-    lines = [f"1 primary 1 2 {rig.primary.length:.12g} {rig.primary.segments} -"]
-    cuts = [dep] + [k for k, _ in floats] + [n_seg]
-    for j in range(len(cuts) - 1):
-        segs = cuts[j + 1] - cuts[j]
-        lines.append(f"{j + 2} secondary {ids[j]} {ids[j + 1]} {segs * l0s:.12g} {segs} -")
+    ids[n_seg] = len(points)
+    types = _segment_types(rig)
+    l0 = [length for line in (rig.primary, rig.secondary) for length in line.segment_lengths()]
+    bounds = [0, *cuts, n_seg]
+    lines = []
+    for a, b in itertools.pairwise(bounds):
+        name = types[a][0]
+        if not (rig.primary.sections or rig.secondary.sections) and name == "secondary":
+            length = (b - a) * (rig.secondary.length / rig.secondary.segments)
+        else:
+            length = sum(l0[a:b])
+        lines.append(f"{len(lines) + 1} {name} {ids[a]} {ids[b]} {length:.12g} {b - a} -")
+    names = dict.fromkeys((t[0], t[1], t[2]) for t in types)
+    line_types = "\n".join(_line_type(name, line, folder, seg) for name, line, seg in names)
     nl = "\n"
     text = f"""MoorDyn input: two-stage tow (towfish_env.sea.tow.reference)
 ---------------------- LINE TYPES -----------------------------------
 TypeName Diam Mass/m EA BA EI Cd Ca CdAx CaAx
 (name) (m) (kg/m) (N) (N-s) (N-m^2) (-) (-) (-) (-)
-{_line_type("primary", rig.primary, folder)}
-{_line_type("secondary", rig.secondary, folder)}
+{line_types}
 ---------------------- POINTS ---------------------------------------
 ID Attachment X Y Z Mass Volume CdA Ca
 (#) (word/ID) (m) (m) (m) (kg) (m^3) (m^2) (-)
@@ -251,6 +292,7 @@ class MoorDynTow:
             os.chdir(cwd)
         self.t = 0.0
         self.lines = [moordyn.GetLine(self.system, i + 1) for i in range(moordyn.GetNumberLines(self.system))]
+        self.n_primary_lines = 1 + sum(1 for k in free_point_nodes(rig) if k < rig.primary.segments)
         self.depressor = moordyn.GetPoint(self.system, 2)
 
     def _coupled(self, stern, nose):
@@ -281,7 +323,11 @@ class MoorDynTow:
             n = self.moordyn.GetLineN(line)
             pts = np.array([self.moordyn.GetLineNodePos(line, i) for i in range(n + 1)])
             res.append(np.column_stack([pts[:, 0], self.z0 - pts[:, 2]]))
-        return [res[0], np.concatenate([res[1]] + [r[1:] for r in res[2:]])]
+        k = self.n_primary_lines
+        return [
+            np.concatenate([res[0]] + [r[1:] for r in res[1:k]]),
+            np.concatenate([res[k]] + [r[1:] for r in res[k + 1 :]]),
+        ]
 
     def nose_tension(self) -> float:
         """Tension of the secondary cable's last segment at the nose (N)."""

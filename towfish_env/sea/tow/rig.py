@@ -54,10 +54,17 @@ class Line:
     """C_an on the displaced volume (-): 1, a circular cylinder in potential flow (DNV-RP-C205 Table D-2)."""
     tangential_added_mass_coefficient: float = 0.0
     """C_at (-): 0, a slender cylinder moving along its axis displaces no fluid."""
+    sections: tuple[tuple[float, int], ...] = ()
+    """A graded line: (length (m), segments) of consecutive uniform sections from the line's first
+    end (the stern's side) to its last; ``()``: one uniform section of ``segments``. The lengths sum
+    to ``length``, the segments to ``segments``; a node joining two sections takes each half on its
+    own segment's tangent (MoorDyn's point joining two lines), so a graded line is MoorDyn's lines
+    in series."""
 
     def __post_init__(self) -> None:
         check_range("length", self.length, 0.0, 1e4, open_low=True)
         check_range("segments", self.segments, MIN_SEGMENTS, MAX_SEGMENTS, integer=True)
+        self._check_sections()
         check_range("diameter", self.diameter, 0.0, 0.5, open_low=True)
         check_range("mass_per_length", self.mass_per_length, 0.0, 1e3, open_low=True)
         check_range("axial_stiffness", self.axial_stiffness, 0.0, 1e10, open_low=True)
@@ -69,6 +76,37 @@ class Line:
         check_range("tangential_drag_coefficient", self.tangential_drag_coefficient, 0.0, 0.2)
         check_range("normal_added_mass_coefficient", self.normal_added_mass_coefficient, 0.0, 2.0)
         check_range("tangential_added_mass_coefficient", self.tangential_added_mass_coefficient, 0.0, 2.0)
+
+    def _check_sections(self) -> None:
+        if not isinstance(self.sections, tuple):
+            raise TypeError(f"sections must be a tuple of (length, segments) pairs, got {type(self.sections).__name__}")
+        for k, sec in enumerate(self.sections):
+            if not (isinstance(sec, tuple) and len(sec) == 2):
+                raise TypeError(f"sections[{k}] must be a (length, segments) pair, got {sec!r}")
+            check_range(f"sections[{k}] length", sec[0], 0.0, 1e4, open_low=True)
+            check_range(f"sections[{k}] segments", sec[1], 1, MAX_SEGMENTS, integer=True)
+        if self.sections:
+            total = sum(sec[0] for sec in self.sections)
+            if abs(total - self.length) > 1e-9 * self.length:
+                raise ValueError(f"sections: lengths sum to {total:g} m; they must sum to length={self.length:g} m")
+            count = sum(sec[1] for sec in self.sections)
+            if count != self.segments:
+                raise ValueError(f"sections: segments sum to {count}; they must sum to segments={self.segments}")
+
+    def section_list(self) -> tuple[tuple[float, int], ...]:
+        """The (length, segments) sections, one for a uniform line."""
+        return self.sections if self.sections else ((self.length, self.segments),)
+
+    def segment_lengths(self) -> list[float]:
+        """Unstretched length of each segment from the first end (m)."""
+        return [length / n for length, n in self.section_list() for _ in range(n)]
+
+    def refined(self, factor: int) -> Line:
+        """The same line with every section's segment count multiplied by ``factor`` (each segment halved
+        for 2): the refinement of a graded line that keeps its grading."""
+        check_range("factor", factor, 1, MAX_SEGMENTS, integer=True)
+        sections = tuple((length, n * factor) for length, n in self.sections)
+        return dataclasses.replace(self, segments=self.segments * factor, sections=sections)
 
     @property
     def area(self) -> float:
@@ -90,9 +128,13 @@ class Line:
         """Strain at the knee of the bilinear curve (-)."""
         return self.knee_tension / self.soft_stiffness
 
-    def damping_ba(self) -> float:
-        """BA (N·s) of one segment, MoorDyn's formula for a negative BA input (EA of the working range)."""
-        return self.damping_ratio * self.length / self.segments * math.sqrt(self.axial_stiffness * self.mass_per_length)
+    def damping_ba(self, segment_length: float | None = None) -> float:
+        """BA (N·s) of one segment (of ``segment_length``; None: length / segments), MoorDyn's formula for
+        a negative BA input (EA of the working range)."""
+        root = math.sqrt(self.axial_stiffness * self.mass_per_length)
+        if segment_length is None:
+            return self.damping_ratio * self.length / self.segments * root
+        return self.damping_ratio * segment_length * root
 
 
 @dataclass(frozen=True)
@@ -151,15 +193,33 @@ class Float:
         check_range("drag_area", self.drag_area, 0.0, 100.0)
 
 
-def primary_cable(segments: int = 20) -> Line:
+PRIMARY_SECTIONS = ((30.0, 8), (120.0, 10))
+"""The default primary mesh, from the stern: 30 m in 8 segments of 3.75 m, then 120 m in 10 of 12 m
+(finer where the stern's heave enters; chosen by the segment-convergence study of docs/waves.md)."""
+SECONDARY_SECTIONS = ((35.0, 16), (15.0, 12))
+"""The default secondary mesh, from the depressor: 35 m in 16 segments of 2.19 m, then the 15 m
+from the float to the fish in 12 of 1.25 m (finer where the lazy wave bends and where the nose
+segment went slack on the uniform 2.5 m mesh; docs/waves.md)."""
+
+
+def _mesh(segments: int | None, sections: tuple[tuple[float, int], ...]) -> dict:
+    """Line's segments/sections fields: uniform ``segments``, or the graded ``sections`` for None."""
+    if segments is None:
+        return {"segments": sum(n for _, n in sections), "sections": sections}
+    return {"segments": segments}
+
+
+def primary_cable(segments: int | None = None) -> Line:
     """The 150 m primary tow cable: a 0.322 in (8.2 mm) steel-armoured electromechanical cable,
     0.39 kg/m in air (3.3 N/m in water), EA 4.5 MN (≈ 45 mm² of steel armour at 100 GPa; estimates
-    for a common oceanographic cable size)."""
-    return Line(length=150.0, segments=segments, diameter=0.0082, mass_per_length=0.39, axial_stiffness=4.5e6)
+    for a common oceanographic cable size). ``segments``: a uniform mesh of that many; None: the
+    graded :data:`PRIMARY_SECTIONS`."""
+    return Line(length=150.0, diameter=0.0082, mass_per_length=0.39, axial_stiffness=4.5e6,
+                **_mesh(segments, PRIMARY_SECTIONS))  # fmt: skip
 
 
 def secondary_cable(
-    segments: int = 20, weight_per_length: float = 0.0, low_load: bool = True, knee_tension: float = 300.0
+    segments: int | None = None, weight_per_length: float = 0.0, low_load: bool = True, knee_tension: float = 300.0
 ) -> Line:
     """The 50 m secondary tether: an 8 mm braided polyester rope (EA ≈ 2×10⁵ N at ≈ 5 N/tex, McKenna,
     Hearle & O'Hear, *Handbook of Fibre Rope Technology*, 2004) in a buoyant jacket trimmed to
@@ -168,13 +228,14 @@ def secondary_cable(
     over an elastic core, or a rope with a shock-cord section), chosen so the tow's tension stays
     below the knee in sea state 5 at 3 m/s: a design choice that designs out snap loads, not a
     measured polyester curve (with the knee at 100 N, ≈ 1 % of the rope's ≈ 11 kN break load, the
-    3 m/s tow snaps: docs/waves.md)."""
+    3 m/s tow snaps: docs/waves.md). ``segments``: a uniform mesh of that many; None: the graded
+    :data:`SECONDARY_SECTIONS`."""
     area = math.pi * 0.008**2 / 4.0
     mass = RHO * area + weight_per_length / GRAVITY
     ea = 2.0e5
     return Line(
         length=50.0,
-        segments=segments,
+        **_mesh(segments, SECONDARY_SECTIONS),
         diameter=0.008,
         mass_per_length=mass,
         axial_stiffness=ea,
@@ -211,10 +272,20 @@ class TowRig:
         return self.primary.segments + self.secondary.segments + 1
 
     def with_segments(self, primary: int | None = None, secondary: int | None = None) -> TowRig:
-        """The same rig with other segment counts."""
-        p = self.primary if primary is None else dataclasses.replace(self.primary, segments=primary)
-        s = self.secondary if secondary is None else dataclasses.replace(self.secondary, segments=secondary)
+        """The same rig with other segment counts (uniform lines: a graded line given a count is made uniform)."""
+        p = self.primary if primary is None else dataclasses.replace(self.primary, segments=primary, sections=())
+        s = (
+            self.secondary
+            if secondary is None
+            else dataclasses.replace(self.secondary, segments=secondary, sections=())
+        )
         return dataclasses.replace(self, primary=p, secondary=s)
+
+    def refined(self, primary: int = 1, secondary: int = 1) -> TowRig:
+        """The same rig with each line's segments multiplied (:meth:`Line.refined`: the grading kept)."""
+        return dataclasses.replace(
+            self, primary=self.primary.refined(primary), secondary=self.secondary.refined(secondary)
+        )
 
 
 LAZY_WEIGHT = 0.1
@@ -242,9 +313,10 @@ def floated_rig(**kw: Any) -> TowRig:
 
 def single_cable_rig() -> TowRig:
     """No depressor: the primary cable runs the whole 200 m from the stern to the fish's nose (the
-    "depressor" node is a splice of 1 g, no volume, no drag; the last 50 m in 5 segments of 10 m, the
-    primary's own segment size). The baseline of the seed's claim that the two-stage tow attenuates."""
-    p = primary_cable()
+    "depressor" node is a splice of 1 g, no volume, no drag; the primary's uniform 20-segment mesh of
+    7.5 m, the last 50 m in 7 segments of 7.1 m). The baseline of the seed's claim that the two-stage
+    tow attenuates."""
+    p = primary_cable(segments=20)
     return TowRig(
         primary=p,
         depressor=Depressor(mass=1e-3, volume=0.0, added_mass_coefficient=0.0, drag_area=0.0),
