@@ -59,3 +59,22 @@ def test_v2_training_config_names_its_env_and_needs_v1_physics(tmp_path) -> None
     v0_fish.write_text(path.read_text().replace("  tail_pitch_damping: true\n", ""))
     with pytest.raises(ValueError, match=r"waves needs TowFish-v1's physics in the env section \(TowFishWaves-v2\)"):
         load_config(v0_fish)
+
+
+@pytest.mark.slow  # builds and steps TowFishWaves-v2 through the agent
+def test_shipped_v2_agent_runs_in_the_env_it_was_trained_on() -> None:
+    from towfish_agents.common.trained import load_trained, pretrained_dir
+
+    policy = load_trained(pretrained_dir() / "ppo_residual_waves_v2")
+    assert policy.env_id == "TowFishWaves-v2"
+    (scenario,) = load_suite("suite_v6_waves_v2").scenarios(3.0, episodes=1, only=["ss5_kicks"])
+    env = scenario.make_env("both")
+    try:
+        assert policy.env_warning(env) is None  # trained in a sea, runs in a sea
+        obs, _ = env.reset(seed=scenario.seeds[0], options=scenario.reset_options)
+        for _ in range(5):
+            action, _ = policy.predict(obs)
+            obs, _, terminated, _, _ = env.step(action)
+            assert not terminated
+    finally:
+        env.close()
