@@ -30,7 +30,7 @@ from towfish_env.physics.parameters import Vessel, check_flag, check_range
 from towfish_env.sea import cable, waves
 from towfish_env.sea.cable import waves_width
 from towfish_env.sea.tow import chain, system
-from towfish_env.sea.tow.reference import MoorDynError, MoorDynTow, check_moordyn_rig
+from towfish_env.sea.tow.reference import MoorDynError, MoorDynTow, check_moordyn_rig, free_point_nodes
 from towfish_env.sea.tow.rig import TowRig, rig_arg
 
 MODEL_TOW = 3.0
@@ -258,7 +258,7 @@ class TowFishWavesV2Env(TowFishWavesEnv):
         nodes = self._free_nodes()
         if self._md is None or self._md.vbar != vbar:
             self._close_moordyn()
-            guesses = {k: tuple(nodes[k - 1, :2]) for k in [self._dep] + [k for k, _ in chain.float_nodes(self.rig)]}
+            guesses = {k: tuple(nodes[k - 1, :2]) for k in free_point_nodes(self.rig)}
             stern = (float(tow[system.T_SX]), float(tow[system.T_SZ]))
             nose = (0.5 * self.params.length, 0.0)
             self._md = MoorDynTow(self.rig, vbar, stern, nose, guesses, initial_conditions=False)
