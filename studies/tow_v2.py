@@ -87,20 +87,26 @@ HEADER = "| case | T mean (N) | σ_T (N) | T max (N) | slack % | max/mean | σ_z
 RULE = "|---|" + "---:|" * len(COLS)
 
 
+def _mesh_label(line: R.Line) -> str:
+    return " + ".join(f"{length:g}/{n}" for length, n in line.section_list())
+
+
 def convergence(args) -> None:
+    """The default (graded) rig refined line by line: every segment of one line split in ``f`` for each
+    factor f (``Line.refined``: the grading kept), and the uniform meshes of ``--uniform``."""
     print(HEADER[:-2] + " | substeps | µs/step |")
     print(RULE + "---:|---:|")
+    base = R.floated_rig()
+    cases = [("default", base)]
+    cases += [(f"secondary ×{f}", base.refined(secondary=f)) for f in args.refine if f > 1]
+    cases += [(f"primary ×{f}", base.refined(primary=f)) for f in args.refine if f > 1]
+    cases += [(f"uniform {p} + {s}", base.with_segments(primary=p, secondary=s)) for p, s in args.uniform]
     for speed in (0.5, 3.0):
-        for sec in args.secondary:
-            rig = R.floated_rig(segments=sec).with_segments(primary=args.primary)
+        for label, rig in cases:
             s = pooled(rig, speed, 5, args.seeds, args.seconds)
-            print(_row(f"{speed} m/s, primary {args.primary}, secondary {sec}", s)[:-1]
-                  + f"| {s['n_substeps']} | {s['us_per_step']:.0f} |", flush=True)  # fmt: skip
-        for prim in args.primary_list:
-            rig = R.floated_rig(segments=args.secondary[1]).with_segments(primary=prim)
-            s = pooled(rig, speed, 5, args.seeds, args.seconds)
-            print(_row(f"{speed} m/s, primary {prim}, secondary {args.secondary[1]}", s)[:-1]
-                  + f"| {s['n_substeps']} | {s['us_per_step']:.0f} |", flush=True)  # fmt: skip
+            mesh = f"primary {_mesh_label(rig.primary)}, secondary {_mesh_label(rig.secondary)}"
+            print(_row(f"{speed} m/s, {label} ({mesh})", s)[:-1] + f"| {s['n_substeps']} | {s['us_per_step']:.0f} |",
+                  flush=True)  # fmt: skip
 
 
 def rigs(args) -> None:
@@ -119,9 +125,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(dest="cmd", required=True)
     c = sub.add_parser("convergence")
-    c.add_argument("--secondary", type=int, nargs="+", default=[10, 20, 40])
-    c.add_argument("--primary", type=int, default=20)
-    c.add_argument("--primary-list", type=int, nargs="*", default=[10, 40])
+    c.add_argument("--refine", type=int, nargs="+", default=[2, 4], help="refinement factors of each line")
+    c.add_argument("--uniform", type=lambda s: tuple(int(v) for v in s.split("+")), nargs="*", default=[(20, 20)],
+                   help="uniform meshes PRIMARY+SECONDARY to compare, e.g. 20+20 40+40")  # fmt: skip
     c.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
     c.add_argument("--seconds", type=float, default=330.0)
     r = sub.add_parser("rigs")

@@ -16,16 +16,16 @@ from numba.extending import register_jitable
 
 from towfish_env.sea.tow import chain
 
-# Work rows of the implicit step (``wi``, S + 1 columns): the node states at the sub-step's start,
-# the segments' directions, tensions, K_j and S_j = h² K_j + h C_j (xx, xz, zz), then the eliminated
-# diagonal blocks' inverses G_i and right sides b'_i of the block-tridiagonal solve.
-I_PX, I_PZ, I_VX, I_VZ = 0, 1, 2, 3
-I_UX, I_UZ, I_T = 4, 5, 6
-I_KXX, I_KXZ, I_KZZ = 7, 8, 9
-I_SXX, I_SXZ, I_SZZ = 10, 11, 12
-I_GXX, I_GXZ, I_GZZ = 13, 14, 15
-I_BX, I_BZ = 16, 17
-I_ROWS = 18
+# Work columns of the implicit step (``wi``, S + 1 rows, one per node, contiguous): S_i = h² K_i + h C_i
+# of segment i (xx, xz, zz), the eliminated diagonal blocks' inverses G_i and right sides b'_i of the
+# block-tridiagonal solve, kept for the back substitution.
+I_SXX, I_SXZ, I_SZZ = 0, 1, 2
+I_GXX, I_GXZ, I_GZZ = 3, 4, 5
+I_BX, I_BZ = 6, 7
+I_COLS = 8
+# ``ends`` of :func:`chain_implicit`: the stern's x, z, ẋ, ż at the sub-step's start and end, then the nose's
+E_STERN0, E_STERN1, E_NOSE0, E_NOSE1 = 0, 4, 8, 12
+E_WIDTH = 16
 
 
 @register_jitable
@@ -96,65 +96,62 @@ def _half_terms(m, an, at, kn, kt, qx, qz, wx, wz):
 
 
 @register_jitable
-def _end_terms(wi, j, nb, end1, e, h, bx, bz):
-    """b += h K_j Δx + h C_j Δv of the prescribed node ``nb`` (its end state at end1[e : e + 4])."""
-    h2 = h * h
-    dx = end1[e] - wi[I_PX, nb]
-    dz = end1[e + 1] - wi[I_PZ, nb]
-    ex = end1[e + 2] - wi[I_VX, nb]
-    ez = end1[e + 3] - wi[I_VZ, nb]
-    cxx = wi[I_SXX, j] - h2 * wi[I_KXX, j]
-    cxz = wi[I_SXZ, j] - h2 * wi[I_KXZ, j]
-    czz = wi[I_SZZ, j] - h2 * wi[I_KZZ, j]
-    bx += h * (wi[I_KXX, j] * dx + wi[I_KXZ, j] * dz) + cxx * ex + cxz * ez
-    bz += h * (wi[I_KXZ, j] * dx + wi[I_KZZ, j] * dz) + cxz * ex + czz * ez
-    return bx, bz
+def _segment_terms(seg, j, ax, az, avx, avz, bx, bz, bvx, bvz, h, h2):
+    """Segment ``j`` from node a to node b linearized at the step's start: (tension, unit vector x, z,
+    K_j = k u uᵀ + (T/L)(I − u uᵀ) as xx, xz, zz, S_j = h² K_j + h C_j as xx, xz, zz)."""
+    t, ex, ez, length, k = segment_state(seg, j, ax, az, avx, avz, bx, bz, bvx, bvz)
+    g = t / length
+    c = seg[j, chain.S_C] if t > 0.0 else 0.0
+    kxx = g + (k - g) * ex * ex
+    kxz = (k - g) * ex * ez
+    kzz = g + (k - g) * ez * ez
+    return (t, ex, ez, kxx, kxz, kzz,
+            h2 * kxx + h * c * ex * ex, h2 * kxz + h * c * ex * ez, h2 * kzz + h * c * ez * ez)  # fmt: skip
 
 
 @register_jitable
-def chain_implicit(y, h, vbar, n, seg, node, end1, wi):
+def chain_implicit(y, h, vbar, n, seg, node, ends, wi):
     """Advance the free nodes in y[8:] by ``h`` with a linearly implicit Euler step: the segments'
     tension (axial stiffness, geometric stiffness T/L and damping) and the nodes' drag linearized at
     the step's start, x' = x + h v', one block-tridiagonal (2×2 blocks) solve along the chain.
 
-    The start states of all nodes are in wi[I_PX..I_VZ] (stern and nose included); ``end1`` holds the
-    stern's and the nose's states at the step's end (x0, z0, ẋ0, ż0, xS, zS, ẋS, żS). Per free node i:
+    y[8:] holds the free nodes' start states (overwritten with the new ones), ``ends`` the stern's and
+    the nose's states at the step's start and end (columns ``E_*``). Per free node i:
     (M_i + S_{i−1} + S_i + h J_i) Δv_i − S_{i−1} Δv_{i−1} − S_i Δv_{i+1} = h F_i + h² Σ_k ∂F_i/∂x_k v_k,
     S_j = h² K_j + h C_j, K_j = k_j u uᵀ + (T_j/L_j)(I − u uᵀ), C_j = c_j u uᵀ, J_i = −∂D_i/∂v; a
     prescribed neighbour k adds h K Δx_k + h C Δv_k instead of h² K v_k. Mass matrix, tangents and
-    drag as :func:`towfish_env.sea.tow.chain.node_loads` at the step's start."""
+    drag as :func:`towfish_env.sea.tow.chain.node_loads` at the step's start. One pass from the stern
+    assembles each node with its right segment and eliminates it (block Thomas); the back
+    substitution from the nose writes the new states."""
     h2 = h * h
-    for j in range(n):
-        t, ex, ez, length, k = segment_state(
-            seg, j, wi[I_PX, j], wi[I_PZ, j], wi[I_VX, j], wi[I_VZ, j],
-            wi[I_PX, j + 1], wi[I_PZ, j + 1], wi[I_VX, j + 1], wi[I_VZ, j + 1],
-        )  # fmt: skip
-        wi[I_UX, j] = ex
-        wi[I_UZ, j] = ez
-        wi[I_T, j] = t
-        g = t / length
-        c = seg[j, chain.S_C] if t > 0.0 else 0.0
-        kxx = g + (k - g) * ex * ex
-        kxz = (k - g) * ex * ez
-        kzz = g + (k - g) * ez * ez
-        wi[I_KXX, j] = kxx
-        wi[I_KXZ, j] = kxz
-        wi[I_KZZ, j] = kzz
-        wi[I_SXX, j] = h2 * kxx + h * c * ex * ex
-        wi[I_SXZ, j] = h2 * kxz + h * c * ex * ez
-        wi[I_SZZ, j] = h2 * kzz + h * c * ez * ez
+    # node a = i − 1 (the stern first), node i, and segment a between them, carried along the pass
+    pax, paz, vax, vaz = ends[E_STERN0], ends[E_STERN0 + 1], ends[E_STERN0 + 2], ends[E_STERN0 + 3]
+    pix, piz, vix, viz = y[8], y[9], y[10], y[11]
+    ta, uxa, uza, kaxx, kaxz, kazz, saxx, saxz, sazz = _segment_terms(
+        seg, 0, pax, paz, vax, vaz, pix, piz, vix, viz, h, h2
+    )
+    gaxx = 0.0
+    gaxz = 0.0
+    gazz = 0.0
+    bax = 0.0
+    baz = 0.0
     for i in range(1, n):
-        a = i - 1
-        vxi = wi[I_VX, i]
-        vzi = wi[I_VZ, i]
-        wx = -vbar - vxi
-        wz = -vzi
+        if i + 1 < n:
+            s = 8 + 4 * i
+            pbx, pbz, vbx, vbz = y[s], y[s + 1], y[s + 2], y[s + 3]
+        else:
+            pbx, pbz, vbx, vbz = ends[E_NOSE0], ends[E_NOSE0 + 1], ends[E_NOSE0 + 2], ends[E_NOSE0 + 3]
+        ti, uxi, uzi, kixx, kixz, kizz, sixx, sixz, sizz = _segment_terms(
+            seg, i, pix, piz, vix, viz, pbx, pbz, vbx, vbz, h, h2
+        )
+        wx = -vbar - vix
+        wz = -viz
         if node[i, chain.N_SPLIT] != 0.0:  # each half on its own segment's direction
             fx, fz, mxx, mxz, mzz, jxx, jxz, jzz = _half_terms(
-                node[i, 0], node[i, 1], node[i, 2], node[i, 3], node[i, 4], wi[I_UX, a], wi[I_UZ, a], wx, wz
+                node[i, 0], node[i, 1], node[i, 2], node[i, 3], node[i, 4], uxa, uza, wx, wz
             )
             f2x, f2z, m2xx, m2xz, m2zz, j2xx, j2xz, j2zz = _half_terms(
-                node[i, 5], node[i, 6], node[i, 7], node[i, 8], node[i, 9], wi[I_UX, i], wi[I_UZ, i], wx, wz
+                node[i, 5], node[i, 6], node[i, 7], node[i, 8], node[i, 9], uxi, uzi, wx, wz
             )
             fx += f2x
             fz += f2z
@@ -165,8 +162,8 @@ def chain_implicit(y, h, vbar, n, seg, node, end1, wi):
             jxz += j2xz
             jzz += j2zz
         else:  # both halves on the tangent of the two neighbours
-            qx = wi[I_PX, i + 1] - wi[I_PX, a]
-            qz = wi[I_PZ, i + 1] - wi[I_PZ, a]
+            qx = pbx - pax
+            qz = pbz - paz
             qn = math.sqrt(qx * qx + qz * qz)
             fx, fz, mxx, mxz, mzz, jxx, jxz, jzz = _half_terms(
                 node[i, 0] + node[i, 5], node[i, 1] + node[i, 6], node[i, 2] + node[i, 7], node[i, 3] + node[i, 8],
@@ -182,63 +179,89 @@ def chain_implicit(y, h, vbar, n, seg, node, end1, wi):
                 jxz += kp * wx * wz / w
                 jzz += kp * (w + wz * wz / w)
         mi = node[i, chain.N_M_ISO]
-        fx += wi[I_T, i] * wi[I_UX, i] - wi[I_T, a] * wi[I_UX, a]
-        fz += wi[I_T, i] * wi[I_UZ, i] - wi[I_T, a] * wi[I_UZ, a] + node[i, chain.N_WEIGHT]
-        axx = mxx + mi + wi[I_SXX, a] + wi[I_SXX, i] + h * jxx
-        axz = mxz + wi[I_SXZ, a] + wi[I_SXZ, i] + h * jxz
-        azz = mzz + mi + wi[I_SZZ, a] + wi[I_SZZ, i] + h * jzz
-        kxx = wi[I_KXX, a] + wi[I_KXX, i]
-        kxz = wi[I_KXZ, a] + wi[I_KXZ, i]
-        kzz = wi[I_KZZ, a] + wi[I_KZZ, i]
-        bx = h * fx - h2 * (kxx * vxi + kxz * vzi)
-        bz = h * fz - h2 * (kxz * vxi + kzz * vzi)
+        fx += ti * uxi - ta * uxa
+        fz += ti * uzi - ta * uza + node[i, chain.N_WEIGHT]
+        axx = mxx + mi + saxx + sixx + h * jxx
+        axz = mxz + saxz + sixz + h * jxz
+        azz = mzz + mi + sazz + sizz + h * jzz
+        kxx = kaxx + kixx
+        kxz = kaxz + kixz
+        kzz = kazz + kizz
+        bx = h * fx - h2 * (kxx * vix + kxz * viz)
+        bz = h * fz - h2 * (kxz * vix + kzz * viz)
         if i == 1:  # the stern: h K Δx + h C Δv, h C = S − h² K
-            bx, bz = _end_terms(wi, a, 0, end1, 0, h, bx, bz)
+            e = E_STERN1
+            dx = ends[e] - pax
+            dz = ends[e + 1] - paz
+            ex = ends[e + 2] - vax
+            ez = ends[e + 3] - vaz
+            cxx = saxx - h2 * kaxx
+            cxz = saxz - h2 * kaxz
+            czz = sazz - h2 * kazz
+            bx += h * (kaxx * dx + kaxz * dz) + cxx * ex + cxz * ez
+            bz += h * (kaxz * dx + kazz * dz) + cxz * ex + czz * ez
         else:
-            bx += h2 * (wi[I_KXX, a] * wi[I_VX, a] + wi[I_KXZ, a] * wi[I_VZ, a])
-            bz += h2 * (wi[I_KXZ, a] * wi[I_VX, a] + wi[I_KZZ, a] * wi[I_VZ, a])
+            bx += h2 * (kaxx * vax + kaxz * vaz)
+            bz += h2 * (kaxz * vax + kazz * vaz)
         if i == n - 1:  # the nose
-            bx, bz = _end_terms(wi, i, n, end1, 4, h, bx, bz)
+            e = E_NOSE1
+            dx = ends[e] - pbx
+            dz = ends[e + 1] - pbz
+            ex = ends[e + 2] - vbx
+            ez = ends[e + 3] - vbz
+            cxx = sixx - h2 * kixx
+            cxz = sixz - h2 * kixz
+            czz = sizz - h2 * kizz
+            bx += h * (kixx * dx + kixz * dz) + cxx * ex + cxz * ez
+            bz += h * (kixz * dx + kizz * dz) + cxz * ex + czz * ez
         else:
-            bx += h2 * (wi[I_KXX, i] * wi[I_VX, i + 1] + wi[I_KXZ, i] * wi[I_VZ, i + 1])
-            bz += h2 * (wi[I_KXZ, i] * wi[I_VX, i + 1] + wi[I_KZZ, i] * wi[I_VZ, i + 1])
+            bx += h2 * (kixx * vbx + kixz * vbz)
+            bz += h2 * (kixz * vbx + kizz * vbz)
         if i > 1:  # eliminate node i − 1: A −= S G S, b += S G b'
-            sxx = wi[I_SXX, a]
-            sxz = wi[I_SXZ, a]
-            szz = wi[I_SZZ, a]
-            gxx = wi[I_GXX, a]
-            gxz = wi[I_GXZ, a]
-            gzz = wi[I_GZZ, a]
-            pxx = sxx * gxx + sxz * gxz
-            pxz = sxx * gxz + sxz * gzz
-            pzx = sxz * gxx + szz * gxz
-            pzz = sxz * gxz + szz * gzz
-            axx -= pxx * sxx + pxz * sxz
-            axz -= pxx * sxz + pxz * szz
-            azz -= pzx * sxz + pzz * szz
-            bx += pxx * wi[I_BX, a] + pxz * wi[I_BZ, a]
-            bz += pzx * wi[I_BX, a] + pzz * wi[I_BZ, a]
+            pxx = saxx * gaxx + saxz * gaxz
+            pxz = saxx * gaxz + saxz * gazz
+            pzx = saxz * gaxx + sazz * gaxz
+            pzz = saxz * gaxz + sazz * gazz
+            axx -= pxx * saxx + pxz * saxz
+            axz -= pxx * saxz + pxz * sazz
+            azz -= pzx * saxz + pzz * sazz
+            bx += pxx * bax + pxz * baz
+            bz += pzx * bax + pzz * baz
         det = axx * azz - axz * axz
-        wi[I_GXX, i] = azz / det
-        wi[I_GXZ, i] = -axz / det
-        wi[I_GZZ, i] = axx / det
-        wi[I_BX, i] = bx
-        wi[I_BZ, i] = bz
+        gaxx = azz / det
+        gaxz = -axz / det
+        gazz = axx / det
+        bax = bx
+        baz = bz
+        r = wi[i]
+        r[I_SXX] = sixx
+        r[I_SXZ] = sixz
+        r[I_SZZ] = sizz
+        r[I_GXX] = gaxx
+        r[I_GXZ] = gaxz
+        r[I_GZZ] = gazz
+        r[I_BX] = bx
+        r[I_BZ] = bz
+        # shift: node i becomes node a, segment i segment a
+        pax, paz, vax, vaz = pix, piz, vix, viz
+        pix, piz, vix, viz = pbx, pbz, vbx, vbz
+        ta, uxa, uza, kaxx, kaxz, kazz, saxx, saxz, sazz = ti, uxi, uzi, kixx, kixz, kizz, sixx, sixz, sizz
     # back substitution: Δv_i = G_i (b'_i + S_i Δv_{i+1})
     dvx = 0.0
     dvz = 0.0
     for i in range(n - 1, 0, -1):
-        bx = wi[I_BX, i]
-        bz = wi[I_BZ, i]
+        r = wi[i]
+        bx = r[I_BX]
+        bz = r[I_BZ]
         if i < n - 1:
-            bx += wi[I_SXX, i] * dvx + wi[I_SXZ, i] * dvz
-            bz += wi[I_SXZ, i] * dvx + wi[I_SZZ, i] * dvz
-        dvx = wi[I_GXX, i] * bx + wi[I_GXZ, i] * bz
-        dvz = wi[I_GXZ, i] * bx + wi[I_GZZ, i] * bz
+            bx += r[I_SXX] * dvx + r[I_SXZ] * dvz
+            bz += r[I_SXZ] * dvx + r[I_SZZ] * dvz
+        dvx = r[I_GXX] * bx + r[I_GXZ] * bz
+        dvz = r[I_GXZ] * bx + r[I_GZZ] * bz
         s = 8 + 4 * (i - 1)
-        nvx = wi[I_VX, i] + dvx
-        nvz = wi[I_VZ, i] + dvz
-        y[s] = wi[I_PX, i] + h * nvx
-        y[s + 1] = wi[I_PZ, i] + h * nvz
+        nvx = y[s + 2] + dvx
+        nvz = y[s + 3] + dvz
+        y[s] = y[s] + h * nvx
+        y[s + 1] = y[s + 1] + h * nvz
         y[s + 2] = nvx
         y[s + 3] = nvz

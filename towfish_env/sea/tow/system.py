@@ -22,7 +22,6 @@ from towfish_env.physics import dynamics
 from towfish_env.sea import cable, lumped_cable
 from towfish_env.sea.tow import chain, implicit
 from towfish_env.sea.tow.chain import N_WIDTH, S_WIDTH
-from towfish_env.sea.tow.implicit import I_PX, I_PZ, I_ROWS, I_VX, I_VZ
 
 T_NSEG = 0  # segments S
 T_DEP = 1  # depressor node index
@@ -177,21 +176,13 @@ def _split_step(y, tau, h, vbar, d_a, d_m, d_b, u, p, row, tow, n, seg, node, wi
     """One sub-step of the partitioned scheme: the fish (and ξ) by RK4 on the nose load with node S−1
     moving at its start velocity, then the chain by :func:`towfish_env.sea.tow.implicit.chain_implicit`
     between the stern's and the fish's nose's new states. k: RK4 stages, then q and the ends' states."""
-    k1, k2, k3, k4, yt, q, end1 = k[0], k[1], k[2], k[3], k[4], k[5], k[6]
-    _stern_state(row, tow, tau, end1, 0)
-    wi[I_PX, 0] = end1[0]
-    wi[I_PZ, 0] = end1[1]
-    wi[I_VX, 0] = end1[2]
-    wi[I_VZ, 0] = end1[3]
-    for i in range(1, n):
-        s = 8 + 4 * (i - 1)
-        wi[I_PX, i] = y[s]
-        wi[I_PZ, i] = y[s + 1]
-        wi[I_VX, i] = y[s + 2]
-        wi[I_VZ, i] = y[s + 3]
-    wi[I_PX, n], wi[I_PZ, n], wi[I_VX, n], wi[I_VZ, n] = lumped_cable._nose(y, p, vbar)
+    k1, k2, k3, k4, yt, q, ends = k[0], k[1], k[2], k[3], k[4], k[5], k[6]
+    _stern_state(row, tow, tau, ends, implicit.E_STERN0)
+    e = implicit.E_NOSE0
+    ends[e], ends[e + 1], ends[e + 2], ends[e + 3] = lumped_cable._nose(y, p, vbar)
+    s = 8 + 4 * (n - 2)
     for c in range(4):
-        q[c] = wi[c, n - 1]
+        q[c] = y[s + c]
     _fish_rhs(y, 0.0, vbar, d_a, u, p, seg, node, n, q, k1)
     for i in range(8):
         yt[i] = y[i] + 0.5 * h * k1[i]
@@ -204,9 +195,10 @@ def _split_step(y, tau, h, vbar, d_a, d_m, d_b, u, p, row, tow, n, seg, node, wi
     _fish_rhs(yt, h, vbar, d_b, u, p, seg, node, n, q, k4)
     for i in range(8):
         y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-    _stern_state(row, tow, tau + h, end1, 0)
-    end1[4], end1[5], end1[6], end1[7] = lumped_cable._nose(y, p, vbar)
-    implicit.chain_implicit(y, h, vbar, n, seg, node, end1, wi)
+    _stern_state(row, tow, tau + h, ends, implicit.E_STERN1)
+    e = implicit.E_NOSE1
+    ends[e], ends[e + 1], ends[e + 2], ends[e + 3] = lumped_cable._nose(y, p, vbar)
+    implicit.chain_implicit(y, h, vbar, n, seg, node, ends, wi)
 
 
 @register_jitable
@@ -254,10 +246,10 @@ def period_tow(x, row, tow, delta0, delta_cmd, vbar, u, p, dt, n_substeps, force
     n, seg, node, a = _views(tow)
     m = 8 + 4 * (n - 1)
     y = np.empty(m)
-    implicit = tow[T_SCHEME] == SCHEME_IMPLICIT
-    if implicit:  # every entry is written before it is read
-        w = np.empty((I_ROWS, n + 1))
-        k = np.empty((8, max(m, 8)))
+    use_implicit = tow[T_SCHEME] == SCHEME_IMPLICIT
+    if use_implicit:  # every entry is written before it is read
+        w = np.empty((n + 1, implicit.I_COLS))
+        k = np.empty((8, max(m, implicit.E_WIDTH)))
     else:
         w, k = work_arrays(n)
     wi = w
@@ -284,7 +276,7 @@ def period_tow(x, row, tow, delta0, delta_cmd, vbar, u, p, dt, n_substeps, force
                 delta = dynamics._fin_update(delta, delta_cmd, p, h)
                 d_a = delta
                 d_m = delta
-            if implicit:
+            if use_implicit:
                 _split_step(y, t, t_b - t, vbar, d_a, d_m, delta, u, p, row, tow, n, seg, node, wi, k)
             else:
                 _rk4(y, t, t_b - t, vbar, d_a, d_m, delta, u, p, row, tow, w, k)
@@ -294,7 +286,7 @@ def period_tow(x, row, tow, delta0, delta_cmd, vbar, u, p, dt, n_substeps, force
             integral += 0.5 * (t_b - t) * (cost_prev + cost)
             cost_prev = cost
             t = t_b
-    if implicit:
+    if use_implicit:
         load, last, top = _readout(y, dt, vbar, p, row, tow, n, seg, node, k[0])
     else:
         load, last, top = rhs(y, dt, vbar, delta, u, p, row, tow, w, k[0])
