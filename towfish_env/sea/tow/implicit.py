@@ -99,8 +99,28 @@ def _half_terms(m, an, at, kn, kt, qx, qz, wx, wz):
 def _segment_terms(seg, j, ax, az, avx, avz, bx, bz, bvx, bvz, h, h2):
     """Segment ``j`` from node a to node b linearized at the step's start: (tension, unit vector x, z,
     K_j = k u uᵀ + (T/L)(I − u uᵀ) as xx, xz, zz, S_j = h² K_j + h C_j as xx, xz, zz)."""
-    t, ex, ez, length, k = segment_state(seg, j, ax, az, avx, avz, bx, bz, bvx, bvz)
-    g = t / length
+    dx = bx - ax
+    dz = bz - az
+    length = math.sqrt(dx * dx + dz * dz)
+    inv_length = 1.0 / length
+    ex = dx * inv_length
+    ez = dz * inv_length
+    inv_l0 = 1.0 / seg[j, chain.S_L0]
+    eps = length * inv_l0 - 1.0
+    t = 0.0
+    k = 0.0
+    if eps > 0.0:
+        if eps <= seg[j, chain.S_EPS_K]:
+            t = seg[j, chain.S_EA_LOW] * eps
+            k = seg[j, chain.S_EA_LOW] * inv_l0
+        else:
+            t = seg[j, chain.S_T_K] + seg[j, chain.S_EA] * (eps - seg[j, chain.S_EPS_K])
+            k = seg[j, chain.S_EA] * inv_l0
+        t += seg[j, chain.S_C] * ((bvx - avx) * ex + (bvz - avz) * ez)
+        if t <= 0.0:
+            t = 0.0
+            k = 0.0
+    g = t * inv_length
     c = seg[j, chain.S_C] if t > 0.0 else 0.0
     kxx = g + (k - g) * ex * ex
     kxz = (k - g) * ex * ez
@@ -164,10 +184,10 @@ def chain_implicit(y, h, vbar, n, seg, node, ends, wi):
         else:  # both halves on the tangent of the two neighbours
             qx = pbx - pax
             qz = pbz - paz
-            qn = math.sqrt(qx * qx + qz * qz)
+            inv_qn = 1.0 / math.sqrt(qx * qx + qz * qz)
             fx, fz, mxx, mxz, mzz, jxx, jxz, jzz = _half_terms(
                 node[i, 0] + node[i, 5], node[i, 1] + node[i, 6], node[i, 2] + node[i, 7], node[i, 3] + node[i, 8],
-                node[i, 4] + node[i, 9], qx / qn, qz / qn, wx, wz,
+                node[i, 4] + node[i, 9], qx * inv_qn, qz * inv_qn, wx, wz,
             )  # fmt: skip
         kp = node[i, chain.N_K_PT]
         if kp != 0.0:
@@ -227,10 +247,10 @@ def chain_implicit(y, h, vbar, n, seg, node, ends, wi):
             azz -= pzx * saxz + pzz * sazz
             bx += pxx * bax + pxz * baz
             bz += pzx * bax + pzz * baz
-        det = axx * azz - axz * axz
-        gaxx = azz / det
-        gaxz = -axz / det
-        gazz = axx / det
+        inv_det = 1.0 / (axx * azz - axz * axz)
+        gaxx = azz * inv_det
+        gaxz = -axz * inv_det
+        gazz = axx * inv_det
         bax = bx
         baz = bz
         r = wi[i]

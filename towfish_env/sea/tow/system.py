@@ -151,12 +151,21 @@ def _rk4(y, tau, h, vbar, d_a, d_m, d_b, u, p, row, tow, w, k):
 @register_jitable
 def _fish_rhs(y, tau, vbar, delta, u, p, seg, node, n, q, out):
     """d/dt of the fish's seven states and ξ (into out[0:8]) with node S−1 moving at constant velocity
-    from q = (x, z, ẋ, ż) at the sub-step's start (``tau`` s after it)."""
-    nx, nz, nvx, nvz = lumped_cable._nose(y, p, vbar)
+    from q = (x, z, ẋ, ż) at the sub-step's start (``tau`` s after it): the nose's state
+    (:func:`towfish_env.sea.lumped_cable._nose`) and :func:`_fish_towed` on one cos θ, sin θ."""
+    half_l = 0.5 * p[dynamics.P_L]
+    ct = math.cos(y[1])
+    st = math.sin(y[1])
+    v1 = vbar + y[3]
+    v3n = y[4] - half_l * y[2]
     fnx, fnz, _ = implicit.nose_load(
-        seg, node, n, vbar, q[0] + tau * q[2], q[1] + tau * q[3], q[2], q[3], nx, nz, nvx, nvz
-    )
-    _fish_towed(y, fnx, fnz, vbar, delta, u, p, out)
+        seg, node, n, vbar, q[0] + tau * q[2], q[1] + tau * q[3], q[2], q[3],
+        y[7] + half_l * ct, y[0] - half_l * st, v1 * ct + v3n * st - vbar, -v1 * st + v3n * ct,
+    )  # fmt: skip
+    f1 = fnx * ct - fnz * st
+    f3 = fnx * st + fnz * ct
+    dynamics._rhs_towed(y, vbar, delta, u, p, out, True, f1, f3, -0.5 * p[dynamics.P_L] * f3)
+    out[7] = (vbar + y[3]) * ct + y[4] * st - vbar
 
 
 @register_jitable
