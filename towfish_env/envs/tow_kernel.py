@@ -34,11 +34,23 @@ def tow_base(row):
 
 
 @register_jitable
+def _all_finite(a):
+    for v in a:
+        if not math.isfinite(v):
+            return False
+    return True
+
+
+@register_jitable
 def _advance_tow(work, obs, actions, cfg, stepping, waves, base):
     bad, prev, tmp = _begin_period(work, actions, cfg, stepping)
     if bad >= 0:
         return bad
     p, q, r, dt, n_sub, length = period_config(cfg)
+    tables = waves[0, base:]  # every row holds the env's rig: one copy of its tables stays in cache
+    y, wi, stages = system.period_scratch(int(tables[system.T_NSEG]))
+    first = system.node_states(tables)
+    saved = np.empty(tables.shape[0] - first)
     for e in range(work.shape[0]):
         if not stepping[e]:
             continue
@@ -46,17 +58,17 @@ def _advance_tow(work, obs, actions, cfg, stepping, waves, base):
         row = waves[e]
         tow = row[base:]
         xi_before = row[cable.W_XI]
-        nodes = tow[system.node_states(tow) :]
-        saved = nodes.copy()
+        nodes = tow[first:]
+        saved[:] = nodes
         top = tow[system.T_TOP]
         cable.advance_depressor(row, dt)  # the stern's motion (the row's amplitudes are the stern's)
         vbar = work[e, C_VBAR]
         force_scale = cfg[K_MASS] * vbar * vbar / length
-        delta, cost, hit = system.period_tow(
-            work[e, 0 : dynamics.N_STATE], row, tow, work[e, C_DELTA], work[e, C_DELTA_CMD], vbar, work[e, C_U_MBAR],
-            p, dt, n_sub, force_scale, q, r,
+        delta, cost, hit = system.period_tow_in(
+            work[e, 0 : dynamics.N_STATE], row, tow, tables, work[e, C_DELTA], work[e, C_DELTA_CMD], vbar,
+            work[e, C_U_MBAR], p, dt, n_sub, force_scale, q, r, y, wi, stages,
         )  # fmt: skip
-        if not (np.all(np.isfinite(nodes)) and math.isfinite(tow[system.T_TOP])):
+        if not (_all_finite(nodes) and math.isfinite(tow[system.T_TOP])):
             work[e, 0] = math.nan  # a blown-up node: the fish's finiteness check restores the row
         if end_period(work, e, obs, prev, tmp, cfg, row, delta, cost, hit, xi_before):
             nodes[:] = saved

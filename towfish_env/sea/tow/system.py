@@ -247,19 +247,33 @@ def _unpack(y, x, row, tow, a):
 
 
 @register_jitable
+def period_scratch(n):
+    """(y, implicit work rows, stage vectors) of :func:`period_tow_in` for S = ``n`` segments: one
+    allocation for a batch of rows (with ``integrator="implicit"`` every entry is written before it is read)."""
+    m = 8 + 4 * (n - 1)
+    return np.empty(m), np.empty((n + 1, implicit.I_COLS)), np.empty((8, max(m, implicit.E_WIDTH)))
+
+
+@register_jitable
 def period_tow(x, row, tow, delta0, delta_cmd, vbar, u, p, dt, n_substeps, force_scale, q_diag, r_diag):
     """One control period of the fish on the tow; the stern's motion must already be advanced.
     The fin and the cost as :func:`towfish_env.sea.lumped_cable.period_lumped`. Returns (fin angle,
     nondimensional cost, stop hit); writes the nose load, the stern tension and the slack flag
     (the nose segment slack at the period's end)."""
-    n, seg, node, a = _views(tow)
-    m = 8 + 4 * (n - 1)
-    y = np.empty(m)
+    y, w, k = period_scratch(int(tow[T_NSEG]))
+    return period_tow_in(x, row, tow, tow, delta0, delta_cmd, vbar, u, p, dt, n_substeps, force_scale, q_diag, r_diag,
+                         y, w, k)  # fmt: skip
+
+
+@register_jitable
+def period_tow_in(x, row, tow, tables, delta0, delta_cmd, vbar, u, p, dt, n_substeps, force_scale, q_diag, r_diag,
+                  y, w, k):  # fmt: skip
+    """:func:`period_tow` with the segment and node tables read from the tow block ``tables`` (any
+    row's block of the same rig: a batch reads one copy) and the scratch of :func:`period_scratch`."""
+    n, _, _, a = _views(tow)
+    _, seg, node, _ = _views(tables)
     use_implicit = tow[T_SCHEME] == SCHEME_IMPLICIT
-    if use_implicit:  # every entry is written before it is read
-        w = np.empty((n + 1, implicit.I_COLS))
-        k = np.empty((8, max(m, implicit.E_WIDTH)))
-    else:
+    if not use_implicit:
         w, k = work_arrays(n)
     wi = w
     _pack(x, row, tow, a, y)
