@@ -56,8 +56,8 @@ CASES = {
     "TowFishWaves-v2 SS5 3 m/s, batched N = 256, implicit (5 sub-steps)": lambda s: time_vec(
         "TowFishWaves-v2", s, sea_state=5, speed=3.0
     ),
-    "TowFishWaves-v2 SS5 3 m/s, batched N = 256, implicit (3 sub-steps, the fewest stable)": lambda s: time_vec(
-        "TowFishWaves-v2", s, sea_state=5, speed=3.0, n_substeps=3
+    "TowFishWaves-v2 SS5 3 m/s, batched N = 256, implicit (4 sub-steps, the fewest stable)": lambda s: time_vec(
+        "TowFishWaves-v2", s, sea_state=5, speed=3.0, n_substeps=4
     ),
     "TowFishWaves-v2 SS5 3 m/s, single env, implicit (5 sub-steps)": lambda s: time_single(s, sea_state=5, speed=3.0),
     "TowFishWaves-v2 SS5 3 m/s, batched N = 256, rk4 (50 sub-steps)": lambda s: time_vec(

@@ -76,14 +76,14 @@ def _advance_tow(work, obs, actions, cfg, stepping, waves, base):
     return -1
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def step_tow_single(work, obs, action, cfg, waves, base):
     """One step of a single env (row 0); kicks drawn by the caller into C_KICKS/C_JUMP."""
     stepping = np.ones(1, dtype=np.bool_)
     return _advance_tow(work, obs, action, cfg, stepping, waves, base)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def step_tow_vector(work, obs, actions, cfg, rngs, stepping, waves, base):
     """Draw the kicks of rows ``stepping`` from ``rngs[e]``, then one control period for them."""
     bad = _checked_kicks(work, actions, cfg, rngs, stepping)
