@@ -4,9 +4,9 @@
 
 Random actions in [-1, 1], sea state 5, 0.5 and 3 m/s; every env through
 ``gym.make_vec(..., vectorization_mode="vector_entry_point")`` (the single env through ``gym.make``).
-The default integrator (``"implicit"``, 5 sub-steps) and the explicit reference (``"rk4"``, 50 sub-steps)
-of the chain. Interleaved: each round times every configuration once; best of ``--repeats`` rounds.
-Prints a Markdown table with the load average at the start and the end.
+The default integrator (``"implicit"``, 5 sub-steps) and the explicit reference (``"rk4"``, 100
+sub-steps for the default rig) of the chain. Interleaved: each round times every configuration once;
+best of ``--repeats`` rounds. Prints a Markdown table with the load average at the start and the end.
 """
 
 from __future__ import annotations
@@ -60,7 +60,7 @@ CASES = {
         "TowFishWaves-v2", s, sea_state=5, speed=3.0, n_substeps=4
     ),
     "TowFishWaves-v2 SS5 3 m/s, single env, implicit (5 sub-steps)": lambda s: time_single(s, sea_state=5, speed=3.0),
-    "TowFishWaves-v2 SS5 3 m/s, batched N = 256, rk4 (50 sub-steps)": lambda s: time_vec(
+    "TowFishWaves-v2 SS5 3 m/s, batched N = 256, rk4 (100 sub-steps)": lambda s: time_vec(
         "TowFishWaves-v2", s, sea_state=5, speed=3.0, integrator="rk4"
     ),
 }

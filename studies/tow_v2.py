@@ -270,7 +270,8 @@ def _psd(x: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def attenuation(args) -> None:
-    """Two-stage (default rig) vs single cable of the same length, same seas and fish: σ ratios and PSDs."""
+    """Two-stage (default rig, default integrator) vs single cable of the same length (explicit RK4), same
+    seas and fish: σ ratios and PSDs."""
     from pathlib import Path
 
     import matplotlib
@@ -286,7 +287,11 @@ def attenuation(args) -> None:
         for ss in (4, 5, 6):
             recs = {}
             for name in ("floated", "single"):
-                runs = [run(R.RIGS[name](), speed, ss, s, args.seconds) for s in args.seeds]
+                # the single steel cable by the explicit reference: on it the implicit step (7 sub-steps, the
+                # nose segment's steel EA explicit in the fish's RK4) is off by 12-19 % in σ_θ, σ_depth
+                # and 27-65 % in σ_T (docs/waves.md)
+                kw = {"integrator": "rk4"} if name == "single" else {}
+                runs = [run(R.RIGS[name](), speed, ss, s, args.seconds, **kw) for s in args.seeds]
                 recs[name] = {k: np.concatenate([r[k] for r in runs]) for k in ("theta_deg", "depth_m", "stern_z_m")}
                 recs[name]["runs"] = runs
             two, one = recs["floated"], recs["single"]

@@ -36,7 +36,7 @@ ORBITAL_MARGIN = 2.0
 and the nodes' own wave-driven velocities (σ ≈ 1 m/s at the stern in sea state 6)."""
 INTEGRATORS = {"implicit": system.SCHEME_IMPLICIT, "rk4": system.SCHEME_RK4}
 """The chain's integrators: ``"implicit"`` (default) the fish by RK4 and the chain linearly implicit in
-each sub-step; ``"rk4"`` everything in one explicit RK4 (the reference, 50 sub-steps for the default rig)."""
+each sub-step; ``"rk4"`` everything in one explicit RK4 (the reference, 100 sub-steps for the default rig)."""
 IMPLICIT_SUBSTEPS = 5
 """Default sub-steps per 0.1 s control period with ``integrator="implicit"``: TowFish-v0's."""
 WAVE_INFO_V2 = ("tension_N", "cable_slack", "depressor_x_m", "depressor_z_m", "along_track_m", "stern_tension_N")
@@ -91,7 +91,7 @@ class TowFishWavesV2Env(TowFishWavesEnv):
       TowRig's fields.
     * ``integrator``: ``"implicit"`` (default): per sub-step the fish by RK4, then the chain by a
       linearly implicit Euler step (:func:`towfish_env.sea.tow.implicit.chain_implicit`), 5 sub-steps;
-      ``"rk4"``: fish and chain in one explicit RK4 (the reference; 50 sub-steps for the default rig).
+      ``"rk4"``: fish and chain in one explicit RK4 (the reference; 100 sub-steps for the default rig).
     * ``n_substeps``: sub-steps per control period; ``None`` (default): 5 for ``"implicit"`` (more if
       the nose segment's stiffness on the fish needs it, :func:`implicit_required_substeps`), the
       fewest the rig's stiffest segment and fastest drag allow for ``"rk4"``
