@@ -12,6 +12,7 @@ Passive fish (zero action), kicks off, fish started at trim; statistics after a 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import time
 
@@ -91,17 +92,30 @@ def _mesh_label(line: R.Line) -> str:
     return " + ".join(f"{length:g}/{n}" for length, n in line.section_list())
 
 
+def mesh_rig(spec: str) -> R.TowRig:
+    """The default rig with the meshes of ``spec``, e.g. "P:30/8,120/10 S:35/16,15/12": per line (P the
+    primary from the stern, S the secondary from the depressor) its sections as length/segments."""
+    rig = R.floated_rig()
+    for part in spec.split():
+        key, _, value = part.partition(":")
+        name = {"P": "primary", "S": "secondary"}[key]
+        sections = tuple((float(a), int(b)) for a, b in (x.split("/") for x in value.split(",")))
+        line = dataclasses.replace(getattr(rig, name), segments=sum(n for _, n in sections), sections=sections)
+        rig = dataclasses.replace(rig, **{name: line})
+    return rig
+
+
 def convergence(args) -> None:
-    """The default (graded) rig refined line by line: every segment of one line split in ``f`` for each
-    factor f (``Line.refined``: the grading kept), and the uniform meshes of ``--uniform``."""
+    """The default (graded) rig, or ``--mesh``'s, refined line by line: every segment of one line split in
+    ``f`` for each factor f (``Line.refined``: the grading kept), and the uniform meshes of ``--uniform``."""
     print(HEADER[:-2] + " | substeps | µs/step |")
     print(RULE + "---:|---:|")
-    base = R.floated_rig()
-    cases = [("default", base)]
+    base = mesh_rig(args.mesh) if args.mesh else R.floated_rig()
+    cases = [("mesh" if args.mesh else "default", base)]
     cases += [(f"secondary ×{f}", base.refined(secondary=f)) for f in args.refine if f > 1]
     cases += [(f"primary ×{f}", base.refined(primary=f)) for f in args.refine if f > 1]
     cases += [(f"uniform {p} + {s}", base.with_segments(primary=p, secondary=s)) for p, s in args.uniform]
-    for speed in (0.5, 3.0):
+    for speed in args.speeds:
         for label, rig in cases:
             s = pooled(rig, speed, 5, args.seeds, args.seconds)
             mesh = f"primary {_mesh_label(rig.primary)}, secondary {_mesh_label(rig.secondary)}"
@@ -125,6 +139,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(dest="cmd", required=True)
     c = sub.add_parser("convergence")
+    c.add_argument("--mesh", default="", help='a candidate mesh, e.g. "P:30/8,120/10 S:35/16,15/12"')
+    c.add_argument("--speeds", type=float, nargs="+", default=[0.5, 3.0])
     c.add_argument("--refine", type=int, nargs="+", default=[2, 4], help="refinement factors of each line")
     c.add_argument("--uniform", type=lambda s: tuple(int(v) for v in s.split("+")), nargs="*", default=[(20, 20)],
                    help="uniform meshes PRIMARY+SECONDARY to compare, e.g. 20+20 40+40")  # fmt: skip
@@ -288,8 +304,8 @@ def attenuation(args) -> None:
             recs = {}
             for name in ("floated", "single"):
                 # the single steel cable by the explicit reference: on it the implicit step (7 sub-steps, the
-                # nose segment's steel EA explicit in the fish's RK4) is off by 12-19 % in σ_θ, σ_depth
-                # and 27-65 % in σ_T (docs/waves.md)
+                # nose segment's steel EA explicit in the fish's RK4) is off by up to 12 % in σ_θ, 19 % in
+                # σ_depth and 65 % in σ_T (docs/waves.md)
                 kw = {"integrator": "rk4"} if name == "single" else {}
                 runs = [run(R.RIGS[name](), speed, ss, s, args.seconds, **kw) for s in args.seeds]
                 recs[name] = {k: np.concatenate([r[k] for r in runs]) for k in ("theta_deg", "depth_m", "stern_z_m")}
