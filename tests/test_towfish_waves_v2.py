@@ -106,9 +106,9 @@ def _passive(speed: float, integrator: str, seconds: float = 80.0) -> np.ndarray
 @pytest.mark.parametrize("speed", [0.5, 3.0])
 def test_implicit_chain_matches_the_explicit_rk4_reference(speed) -> None:
     """The default integrator (5 sub-steps: fish by RK4, chain linearly implicit) against one explicit
-    RK4 over fish and chain at the required sub-steps (100 for the default rig), same sea: tension mean and σ, fish pitch, depth and
-    depressor heave σ within 2 % (within 0.5 % over 300 s: the implicit and rk4 rows of the MoorDyn
-    table in docs/waves.md), and the records themselves close (the same trajectory, not only the same
+    RK4 over fish and chain at the required sub-steps (100 for the default rig), same sea: tension mean
+    and σ, fish pitch, depth and depressor heave σ within 2 % (within 0.5 % over 300 s on the uniform
+    20 + 20 rig: docs/waves.md), and the records themselves close (the same trajectory, not only the same
     statistics)."""
     a, b = _passive(speed, "implicit"), _passive(speed, "rk4")
     assert a[:, 0].mean() == pytest.approx(b[:, 0].mean(), rel=0.02)
