@@ -117,7 +117,8 @@ def convergence(args) -> None:
     cases += [(f"uniform {p} + {s}", base.with_segments(primary=p, secondary=s)) for p, s in args.uniform]
     for speed in args.speeds:
         for label, rig in cases:
-            s = pooled(rig, speed, 5, args.seeds, args.seconds)
+            kw = {"n_substeps": args.n_substeps} if args.n_substeps else {}
+            s = pooled(rig, speed, 5, args.seeds, args.seconds, **kw)
             mesh = f"primary {_mesh_label(rig.primary)}, secondary {_mesh_label(rig.secondary)}"
             print(_row(f"{speed} m/s, {label} ({mesh})", s)[:-1] + f"| {s['n_substeps']} | {s['us_per_step']:.0f} |",
                   flush=True)  # fmt: skip
@@ -141,6 +142,7 @@ def main() -> None:
     c = sub.add_parser("convergence")
     c.add_argument("--mesh", default="", help='a candidate mesh, e.g. "P:30/8,120/10 S:35/16,15/12"')
     c.add_argument("--speeds", type=float, nargs="+", default=[0.5, 3.0])
+    c.add_argument("--n-substeps", type=int, default=None, help="sub-steps per control period (default: the env's)")
     c.add_argument("--refine", type=int, nargs="+", default=[2, 4], help="refinement factors of each line")
     c.add_argument("--uniform", type=lambda s: tuple(int(v) for v in s.split("+")), nargs="*", default=[(20, 20)],
                    help="uniform meshes PRIMARY+SECONDARY to compare, e.g. 20+20 40+40")  # fmt: skip
