@@ -4,7 +4,7 @@
 
 Random actions in [-1, 1], sea state 5, 0.5 and 3 m/s; every env through
 ``gym.make_vec(..., vectorization_mode="vector_entry_point")`` (the single env through ``gym.make``).
-The default integrator (``"implicit"``, 5 sub-steps) and the explicit reference (``"rk4"``, 50 sub-steps)
+The default integrator (``"implicit"``, 5 sub-steps) and the explicit reference (``"rk4"``, 100 sub-steps for the default rig)
 of the chain, and the single env with ``cable="moordyn"`` (MoorDyn carrying the lines). Interleaved:
 each round times every configuration once; best of ``--repeats`` rounds. ``--match TEXT`` times only
 the configurations whose name holds TEXT (the ratio column is then to the first of them):
@@ -63,14 +63,14 @@ CASES = {
     "TowFishWaves-v2 SS5 3 m/s, batched N = 256, implicit (5 sub-steps)": lambda s: time_vec(
         "TowFishWaves-v2", s, sea_state=5, speed=3.0
     ),
-    "TowFishWaves-v2 SS5 3 m/s, batched N = 256, implicit (3 sub-steps, the fewest stable)": lambda s: time_vec(
-        "TowFishWaves-v2", s, sea_state=5, speed=3.0, n_substeps=3
+    "TowFishWaves-v2 SS5 3 m/s, batched N = 256, implicit (4 sub-steps, the fewest stable)": lambda s: time_vec(
+        "TowFishWaves-v2", s, sea_state=5, speed=3.0, n_substeps=4
     ),
     "TowFishWaves-v2 SS5 3 m/s, single env, implicit (5 sub-steps)": lambda s: time_single(s, sea_state=5, speed=3.0),
     "TowFishWaves-v2 SS5 3 m/s, single env, cable='moordyn' (10 coupling steps)": lambda s: time_single(
         s, sea_state=5, speed=3.0, cable="moordyn"
     ),
-    "TowFishWaves-v2 SS5 3 m/s, batched N = 256, rk4 (50 sub-steps)": lambda s: time_vec(
+    "TowFishWaves-v2 SS5 3 m/s, batched N = 256, rk4 (100 sub-steps)": lambda s: time_vec(
         "TowFishWaves-v2", s, sea_state=5, speed=3.0, integrator="rk4"
     ),
 }
