@@ -78,3 +78,32 @@ def test_shipped_v2_agent_runs_in_the_env_it_was_trained_on() -> None:
             assert not terminated
     finally:
         env.close()
+
+
+def test_v2_scenario_digest_follows_the_resolved_default_rig(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Episodes run on another default rig must not pass for these: the rig the env resolves is part of
+    the scenario's settings, while the suite file does not change."""
+
+    from towfish_env.sea.tow import rig as rig_module
+
+    sc = next(s for s in load_suite("suite_v6_waves_v2").scenarios(3.0) if s.id == "ss5_kicks")
+    before = sc.digest
+    assert "rig" in sc.settings["resolved_defaults"]
+    floated = rig_module.RIGS["floated"]
+    monkeypatch.setitem(rig_module.RIGS, "floated", lambda: floated().with_segments(secondary=20))
+    assert sc.digest != before
+    monkeypatch.setitem(rig_module.RIGS, "floated", floated)
+    assert sc.digest == before
+
+
+def test_committed_v2_results_are_reusable_on_the_current_default_rig(tmp_path: Path) -> None:
+    """The committed manifests' digests are the current suite's, so `--reuse-episodes` accepts them."""
+    import json
+
+    suite = load_suite("suite_v6_waves_v2")
+    current = {(sp, s.id): s.digest for sp in suite.speeds for s in suite.scenarios(sp)}
+    for folder in ("waves_v2", "waves_v2_mpc"):
+        path = Path(__file__).parents[1] / "docs" / "results" / folder / "evaluate_manifest.json"
+        manifest = json.loads(path.read_text())
+        for entry in manifest["scenarios"]:
+            assert entry["digest"] == current[(entry["speed"], entry["id"])], (folder, entry["id"])

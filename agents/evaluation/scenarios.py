@@ -100,12 +100,16 @@ class Scenario:
     @property
     def settings(self) -> dict[str, Any]:
         """What defines this scenario's episodes besides the seed: env id, speed, env kwargs, reset options."""
-        return {
+        out = {
             "env_id": self.env_id,
             "speed": float(self.speed),
             "env_kwargs": dict(self.env_kwargs),
             "reset_options": dict(self.reset_options),
         }
+        defaults = resolved_defaults(self.env_id, self.env_kwargs)
+        if defaults:
+            out["resolved_defaults"] = defaults
+        return out
 
     @property
     def digest(self) -> str:
@@ -121,6 +125,23 @@ class Scenario:
     def make_env(self, actuators: str) -> gym.Env:
         """The raw evaluation env (registered time limit, no wrappers of ours)."""
         return gym.make(self.env_id, speed=self.speed, actuators=actuators, **self.env_kwargs)
+
+
+def resolved_defaults(env_id: str, env_kwargs: dict[str, Any]) -> dict[str, Any]:
+    """What an env takes from its own defaults that a scenario does not spell out and that may change
+    between versions of the package: for TowFishWaves-v2 the rig (a digest of every field of the preset
+    or rig the scenario names, its default when it names none) and the implicit step's default sub-steps.
+    Part of :attr:`Scenario.settings`, so episodes run on another default rig are not reused as these."""
+    if env_id != "TowFishWaves-v2":
+        return {}
+    import inspect
+
+    from towfish_env.envs.towfish_waves_v2 import IMPLICIT_SUBSTEPS, TowFishWavesV2Env
+    from towfish_env.sea.tow.rig import rig_arg
+
+    default_rig = inspect.signature(TowFishWavesV2Env.__init__).parameters["rig"].default
+    rig = rig_arg(env_kwargs.get("rig", default_rig))
+    return {"rig": settings_digest(dataclasses.asdict(rig)), "implicit_substeps": IMPLICIT_SUBSTEPS}
 
 
 def settings_digest(settings: dict[str, Any]) -> str:
