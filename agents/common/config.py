@@ -88,12 +88,14 @@ __all__ = [
     "PolicyKwargs",
     "PretrainConfig",
     "ResidualConfig",
-    "SACConfig",  # noqa: F822
+    "SACConfig",
+    "THREE_D_ENV_IDS",  # noqa: F822
     "TrainConfig",
     "UniqueKeyLoader",
     "algo_config_class",
     "count_arg",
     "load_config",
+    "nominal_env",
     "parse_config",
     "read_yaml",
     "sb3_hyperparameters",
@@ -101,6 +103,8 @@ __all__ = [
 ]
 
 ALGOS = ("ppo", "sac")
+THREE_D_ENV_IDS = ("TowFish3D-v0",)
+"""The 6-DOF envs: all arguments in ``env_kwargs``, the residual on ``lqr3d``."""
 
 
 class ConfigError(ValueError):
@@ -131,6 +135,14 @@ def training_env(config: dict[str, Any]) -> tuple[str, dict[str, Any]]:
     if config.get("randomize") not in (None, False):
         return "TowFish-v1", {**env, "randomize": config["randomize"]}
     return "TowFish-v0", env
+
+
+def nominal_env(config: dict[str, Any]) -> tuple[str, dict[str, Any]]:
+    """The env a training config's (a ``RUN/config.yaml`` dict) fixed controllers and evaluation take as its model:
+    ``("TowFish-v0", env section)``, or for a TowFish3D-v0 config that env with its ``env_kwargs``."""
+    if config.get("env_id") in THREE_D_ENV_IDS:
+        return training_env(config)
+    return "TowFish-v0", dict(config.get("env") or {})
 
 
 class TrainConfig(_Strict):
@@ -225,6 +237,31 @@ class TrainConfig(_Strict):
             raise ValueError(f"{value!r} is not a registered gymnasium env; the TowFish envs are {towfish}")
         return value
 
+    @model_validator(mode="before")
+    @classmethod
+    def _three_d_env_section(cls, data: Any) -> Any:
+        """A TowFish3D-v0 config names all its env arguments in ``env_kwargs``: the ``env:`` section holds
+        TowFish-v0's arguments (fins|mass|both, pitch starts), which the 6-DOF env does not take."""
+        if isinstance(data, dict) and data.get("env_id") in THREE_D_ENV_IDS and data.get("env") not in (None, {}):
+            raise ValueError(
+                f"env: {data['env_id']} takes its arguments in env_kwargs (speed, actuators, kick_rate, ...); "
+                f"the env section is TowFish-v0's, leave it out (got {data['env']!r})"
+            )
+        return data
+
+    @model_validator(mode="after")
+    def _three_d_consistent(self) -> TrainConfig:
+        """The residual's base controller, the model-selection env and the imitation expert fit the training env."""
+        three_d = self.env_id in THREE_D_ENV_IDS
+        if three_d != (self.eval_env() in THREE_D_ENV_IDS):
+            raise ValueError(f"eval_env_id {self.eval_env()!r} and env_id {self.env_id!r}: select models on the same model")
+        if self.residual is not None and three_d != (self.residual.controller == "lqr3d"):
+            want = "lqr3d" if three_d else "lqr"
+            raise ValueError(f"residual.controller {self.residual.controller!r} does not drive {self.env_id}; use {want!r}")
+        if three_d and self.pretrain is not None:
+            raise ValueError(f"pretrain runs its expert on TowFish-v0; it does not take {self.env_id}")
+        return self
+
     @model_validator(mode="after")
     def _envs_accept_their_kwargs(self) -> TrainConfig:
         """Each env checks its own arguments (built once); a v1 env needs v1 physics in the env section,
@@ -305,12 +342,18 @@ class TrainConfig(_Strict):
         return out
 
     def env_kwargs(self) -> dict[str, Any]:
-        return self.env.kwargs()
+        """The env section's TowFish-v0 arguments (empty for TowFish3D-v0, which takes all of its in env_kwargs)."""
+        return {} if self.env_id in THREE_D_ENV_IDS else self.env.kwargs()
+
+    def nominal_env(self) -> tuple[str, dict[str, Any]]:
+        """The env whose model the residual's base controller is designed on: TowFish-v0 with the env section,
+        or TowFish3D-v0 with its own arguments (see :func:`nominal_env`)."""
+        return nominal_env(self.to_yaml_dict())
 
     def to_yaml_dict(self) -> dict[str, Any]:
         """The resolved config as plain YAML types (what ``RUN/config.yaml`` holds)."""
         out = self.model_dump(mode="json", exclude={"env", "waves", "randomize"}, by_alias=True)
-        out["env"] = self.env.model_dump(mode="json", exclude_none=True)
+        out["env"] = {} if self.env_id in THREE_D_ENV_IDS else self.env.model_dump(mode="json", exclude_none=True)
         if out["policy_kwargs"] is not None:
             out["policy_kwargs"] = self.policy_kwargs.model_dump(mode="json", exclude_none=True)
         out["normalize"] = out["normalize"] if out["normalize"] is not None else False

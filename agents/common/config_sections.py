@@ -171,14 +171,25 @@ class ResidualConfig(_Strict):
     and rewards are unchanged. ``residual: true`` means the defaults below.
     """
 
-    controller: Literal["lqr"] = "lqr"
-    variant: str | None = Field(default=None, description="LQRPolicy variant; null = its default variant")
+    controller: Literal["lqr", "lqr3d"] = Field(
+        default="lqr",
+        description="lqr: LQRPolicy on TowFish-v0/v1's model; lqr3d: LQR3DPolicy on TowFish3D-v0 (env_id TowFish3D-v0)",
+    )
+    variant: str | None = Field(
+        default=None,
+        description="lqr: an LQRPolicy variant (null = its default); lqr3d: null (the independent lateral and "
+        "longitudinal LQRs) or 'coupled' (the full-state LQR, actuators 'all')",
+    )
     scale: Annotated[Real, Field(gt=0.0, le=2.0)] = 0.3
 
     @field_validator("variant")
     @classmethod
-    def _known_variant(cls, value: str | None) -> str | None:
+    def _known_variant(cls, value: str | None, info: Any = None) -> str | None:
         if value is None:
+            return value
+        if info is not None and getattr(info, "data", {}).get("controller") == "lqr3d":
+            if value != "coupled":
+                raise ValueError(f"lqr3d's variant must be null or 'coupled' (the full-state LQR), got {value!r}")
             return value
         from towfish_env.control.lqr import VARIANTS  # lazily: python-control costs seconds to import
 

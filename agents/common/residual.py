@@ -4,7 +4,8 @@ The agent does not replace the LQR, it corrects it: the env receives
 
     a = clip(a_lqr(obs) + scale * a_rl, -1, 1)
 
-where ``a_lqr`` is :class:`towfish_env.control.lqr.LQRPolicy` on the raw observation and ``a_rl`` in
+where ``a_lqr`` is :class:`towfish_env.control.lqr.LQRPolicy` (TowFish3D-v0:
+:class:`towfish_env.models.towfish3d.LQR3DPolicy`) on the raw observation and ``a_rl`` in
 [-1, 1] the agent's action. A residual near zero *is* the LQR, so training starts at the LQR's
 cost J and RL only has to learn what the linear design misses (fin saturation and rate limits,
 rail stops, the nonlinear hydrodynamics). Observations and rewards are unchanged: the reward is
@@ -26,15 +27,24 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepR
 __all__ = ["ResidualVecEnv", "base_controller", "residual_action", "wrap_residual"]
 
 
-def base_controller(env_kwargs: dict[str, Any], controller: str = "lqr", variant: str | None = None):
-    """The fixed controller for envs built with ``gym.make("TowFish-v0", **env_kwargs)``.
+def base_controller(
+    env_kwargs: dict[str, Any], controller: str = "lqr", variant: str | None = None, env_id: str = "TowFish-v0"
+):
+    """The fixed controller for envs built with ``gym.make(env_id, **env_kwargs)``.
 
-    The LQR is designed for that env's physical parameters, actuator limits, actuator set and
-    control period (the same design ``towfish evaluate`` uses for ``lqr:<actuators>:<variant>``
-    at the default 0.1 s).
+    ``lqr`` (TowFish-v0's model): the LQR is designed for that env's physical parameters, actuator limits,
+    actuator set and control period (the same design ``towfish evaluate`` uses for
+    ``lqr:<actuators>:<variant>`` at the default 0.1 s). ``lqr3d`` (``env_id`` TowFish3D-v0):
+    :class:`towfish_env.models.towfish3d.LQR3DPolicy` on the env's actuator set, parameters and limits,
+    ``variant`` None (the independent lateral and longitudinal LQRs) or ``"coupled"`` (the full-state LQR),
+    as ``towfish evaluate`` builds ``lqr3d:<actuators>[:coupled]``.
     """
+    if controller == "lqr3d":
+        return _lqr3d_controller(env_kwargs, variant, env_id)
     if controller != "lqr":
-        raise ValueError(f"residual controller {controller!r} is not allowed; choose 'lqr'")
+        raise ValueError(f"residual controller {controller!r} is not allowed; choose 'lqr' or 'lqr3d'")
+    if env_id != "TowFish-v0":
+        raise ValueError(f"residual controller 'lqr' is designed on TowFish-v0's model, not {env_id}; use 'lqr3d'")
     from towfish_env.control.lqr import DEFAULT_VARIANT, LQRPolicy
     from towfish_env.envs.towfish_v0 import TowFishEnv
 
@@ -47,6 +57,21 @@ def base_controller(env_kwargs: dict[str, Any], controller: str = "lqr", variant
             limits=env.limits,
             dt=env.dt,
         )
+    finally:
+        env.close()
+
+
+def _lqr3d_controller(env_kwargs: dict[str, Any], variant: str | None, env_id: str):
+    if env_id != "TowFish3D-v0":
+        raise ValueError(f"residual controller 'lqr3d' drives TowFish3D-v0 only, not {env_id}; use 'lqr'")
+    if variant not in (None, "coupled"):
+        raise ValueError(f"lqr3d's variant must be None or 'coupled' (the full-state LQR), got {variant!r}")
+    from towfish_env.envs.towfish3d_v0 import TowFish3DEnv
+    from towfish_env.models.towfish3d import LQR3DPolicy
+
+    env = TowFish3DEnv(**env_kwargs)  # checks the arguments, resolves the actuator set's defaults
+    try:
+        return LQR3DPolicy(env.actuators, coupled=variant == "coupled", params=env.params, limits=env.limits)
     finally:
         env.close()
 
@@ -95,9 +120,10 @@ class ResidualVecEnv(VecEnvWrapper):
         return obs, rewards, dones, infos
 
 
-def wrap_residual(venv: VecEnv, residual: Any, env_kwargs: dict[str, Any]) -> VecEnv:
-    """``venv`` wrapped in :class:`ResidualVecEnv` as a config's ``residual`` section asks (None: unchanged)."""
+def wrap_residual(venv: VecEnv, residual: Any, env_kwargs: dict[str, Any], env_id: str = "TowFish-v0") -> VecEnv:
+    """``venv`` wrapped in :class:`ResidualVecEnv` as a config's ``residual`` section asks (None: unchanged);
+    ``env_id`` / ``env_kwargs``: the nominal env the base controller is designed on (``TrainConfig.nominal_env``)."""
     if residual is None:
         return venv
-    base = base_controller(env_kwargs, residual.controller, residual.variant)
+    base = base_controller(env_kwargs, residual.controller, residual.variant, env_id)
     return ResidualVecEnv(venv, base, residual.scale)

@@ -39,7 +39,7 @@ class TrainedPolicy:
 
     Attributes: ``name`` (the run folder's name; ``"<algo>+lqr:<folder>"`` for a residual
     agent), ``algo`` (``"ppo"``/``"sac"``), ``env_kwargs`` (for ``gym.make("TowFish-v0",
-    **env_kwargs)``), ``actuators``, ``config`` (the resolved training config), ``model`` (the SB3
+    **env_kwargs)``; a TowFish3D-v0 agent's: for ``gym.make("TowFish3D-v0", **env_kwargs)``), ``actuators``, ``config`` (the resolved training config), ``model`` (the SB3
     model), ``model_path``, ``stats_path`` (its VecNormalize pickle, or None), and for a residual
     agent ``base`` (the fixed controller whose action the network corrects) and ``residual_scale``
     (both None otherwise).
@@ -73,17 +73,18 @@ class TrainedPolicy:
         self.model_path = model_path
         self.stats_path = stats_path
         self.algo: str = config["algo"]
-        self.env_kwargs: dict[str, Any] = dict(config.get("env") or {})
+        from towfish_agents.common.config import nominal_env, training_env  # lazy: pydantic only once loaded
+
+        nominal_id, nominal_kwargs = nominal_env(config)
+        self.env_kwargs: dict[str, Any] = dict(nominal_kwargs)
         if isinstance(self.env_kwargs.get("speed"), list):
             self.env_kwargs["speed"] = tuple(self.env_kwargs["speed"])
-        self.actuators: str = self.env_kwargs.get("actuators", "both")
+        self.actuators: str = self.env_kwargs.get("actuators", "all" if nominal_id == "TowFish3D-v0" else "both")
         self._mean = None if obs_mean is None else np.asarray(obs_mean, dtype=np.float64)
         self._std = None if obs_var is None else np.sqrt(np.asarray(obs_var, dtype=np.float64) + epsilon)
         self._clip = float(clip_obs)
         self.base = base
         self.residual_scale = residual_scale
-        from towfish_agents.common.config import training_env  # lazy: pydantic only once a run is loaded
-
         self.env_id, self.train_env_kwargs = training_env(config) if env is None else env
         self._actor64 = _float64_actor(model)
 
@@ -303,11 +304,13 @@ def load_trained(run_dir: str | Path, which: Literal["best", "final"] = "best") 
     from towfish_agents.common.config import ResidualConfig
     from towfish_agents.common.residual import base_controller
 
+    from towfish_agents.common.config import nominal_env
+
     residual = ResidualConfig.model_validate({} if residual is True else residual)
-    env_kwargs = dict(config.get("env") or {})
+    nominal_id, env_kwargs = nominal_env(config)
     if isinstance(env_kwargs.get("speed"), list):
         env_kwargs["speed"] = tuple(env_kwargs["speed"])
-    base = base_controller(env_kwargs, residual.controller, residual.variant)
+    base = base_controller(env_kwargs, residual.controller, residual.variant, nominal_id)
     name = f"{config['algo']}+{residual.controller}:{run_dir.name}"
     return TrainedPolicy(
         model,

@@ -90,7 +90,7 @@ def make_train_env(cfg: TrainConfig, seed: int, monitor_dir: str | None = None, 
             **cfg.env_kwargs(),
         )
         venv.seed(seed)
-        return wrap_residual(venv, cfg.residual, cfg.env_kwargs())
+        return wrap_residual(venv, cfg.residual, cfg.env_kwargs())  # TowFish-v0: the nominal env itself
     # DummyVecEnv: the env step is a few microseconds of compiled code, far below the cost of
     # inter-process communication, and the machine has only 2 cores.
     # Any other env (a seeded sea, coefficients drawn per episode, ...): single envs, each seeded.
@@ -103,7 +103,8 @@ def make_train_env(cfg: TrainConfig, seed: int, monitor_dir: str | None = None, 
         monitor_kwargs={"override_existing": not append_monitor},
         vec_env_cls=DummyVecEnv,
     )
-    return wrap_residual(venv, cfg.residual, cfg.env_kwargs())
+    nominal_id, nominal_kwargs = cfg.nominal_env()
+    return wrap_residual(venv, cfg.residual, nominal_kwargs, nominal_id)
 
 
 def normalize_env(venv, cfg: TrainConfig, *, training: bool = True):
@@ -133,7 +134,8 @@ def make_eval_env(cfg: TrainConfig):
 
     env_kwargs = {**cfg.env_kwargs(), **cfg.eval_extra_kwargs()}
     venv = make_vec_env(cfg.eval_env(), n_envs=1, seed=cfg.eval_seed, env_kwargs=env_kwargs)
-    return normalize_env(wrap_residual(venv, cfg.residual, cfg.env_kwargs()), cfg, training=False)
+    nominal_id, nominal_kwargs = cfg.nominal_env()
+    return normalize_env(wrap_residual(venv, cfg.residual, nominal_kwargs, nominal_id), cfg, training=False)
 
 
 # ---------------------------------------------------------------------------------------------
