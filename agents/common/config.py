@@ -80,6 +80,7 @@ __all__ = [
     "CONFIG_CLASSES",  # noqa: F822 (module __getattr__)
     "NOT_HYPERPARAMETERS",
     "PROJECT_KEYS",
+    "THREE_D_ENV_IDS",
     "ZOO_KEYS",
     "ConfigError",
     "EnvConfig",
@@ -88,8 +89,7 @@ __all__ = [
     "PolicyKwargs",
     "PretrainConfig",
     "ResidualConfig",
-    "SACConfig",
-    "THREE_D_ENV_IDS",  # noqa: F822
+    "SACConfig",  # noqa: F822
     "TrainConfig",
     "UniqueKeyLoader",
     "algo_config_class",
@@ -254,10 +254,14 @@ class TrainConfig(_Strict):
         """The residual's base controller, the model-selection env and the imitation expert fit the training env."""
         three_d = self.env_id in THREE_D_ENV_IDS
         if three_d != (self.eval_env() in THREE_D_ENV_IDS):
-            raise ValueError(f"eval_env_id {self.eval_env()!r} and env_id {self.env_id!r}: select models on the same model")
+            raise ValueError(
+                f"eval_env_id {self.eval_env()!r} and env_id {self.env_id!r}: select models on the same model"
+            )
         if self.residual is not None and three_d != (self.residual.controller == "lqr3d"):
             want = "lqr3d" if three_d else "lqr"
-            raise ValueError(f"residual.controller {self.residual.controller!r} does not drive {self.env_id}; use {want!r}")
+            raise ValueError(
+                f"residual.controller {self.residual.controller!r} does not drive {self.env_id}; use {want!r}"
+            )
         if three_d and self.pretrain is not None:
             raise ValueError(f"pretrain runs its expert on TowFish-v0; it does not take {self.env_id}")
         return self

@@ -39,7 +39,8 @@ class TrainedPolicy:
 
     Attributes: ``name`` (the run folder's name; ``"<algo>+lqr:<folder>"`` for a residual
     agent), ``algo`` (``"ppo"``/``"sac"``), ``env_kwargs`` (for ``gym.make("TowFish-v0",
-    **env_kwargs)``; a TowFish3D-v0 agent's: for ``gym.make("TowFish3D-v0", **env_kwargs)``), ``actuators``, ``config`` (the resolved training config), ``model`` (the SB3
+    **env_kwargs)``; a TowFish3D-v0 agent's for ``gym.make("TowFish3D-v0", **env_kwargs)``),
+    ``actuators``, ``config`` (the resolved training config), ``model`` (the SB3
     model), ``model_path``, ``stats_path`` (its VecNormalize pickle, or None), and for a residual
     agent ``base`` (the fixed controller whose action the network corrects) and ``residual_scale``
     (both None otherwise).
@@ -301,10 +302,8 @@ def load_trained(run_dir: str | Path, which: Literal["best", "final"] = "best") 
     residual = config.get("residual")
     if not residual:
         return TrainedPolicy(model, config, run_dir.name, model_path, *stats, stats_path=stats_path, env=env)
-    from towfish_agents.common.config import ResidualConfig
+    from towfish_agents.common.config import ResidualConfig, nominal_env
     from towfish_agents.common.residual import base_controller
-
-    from towfish_agents.common.config import nominal_env
 
     residual = ResidualConfig.model_validate({} if residual is True else residual)
     nominal_id, env_kwargs = nominal_env(config)
