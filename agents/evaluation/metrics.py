@@ -31,6 +31,18 @@ METRICS = (
     ("rms_force_N", "RMS u_m̄ (N)", "{:.1f}"),
 )
 """The per-episode metrics of the evaluation tables, in column order."""
+METRICS_3D = (
+    ("rms_roll_deg", "RMS φ (°)", "{:.2f}"),
+    ("peak_roll_deg", "peak φ (°)", "{:.2f}"),
+    ("rms_yaw_deg", "RMS ψ (°)", "{:.2f}"),
+    ("peak_yaw_deg", "peak ψ (°)", "{:.2f}"),
+    ("rms_y_m", "RMS y (m)", "{:.3f}"),
+    ("rudder_saturated", "rudder sat %", "{:.1f}"),
+    ("lateral_rail_stop", "lat. rail %", "{:.1f}"),
+    ("rms_rudder_deg", "RMS δR (°)", "{:.2f}"),
+    ("rms_force_y_N", "RMS u_y (N)", "{:.1f}"),
+)
+"""The lateral-directional metrics of TowFish3D-v0 episodes (tables of a TowFish3D suite add these columns)."""
 WEAR_METRICS = (
     # key, header, format
     ("fin_travel_deg", "fin travel (°)", "{:.0f}"),
@@ -101,8 +113,18 @@ def episode_metrics(
             "failed": bool(batch.failed[i]),
             "steps": int(batch.steps[i]),
         }
-        for k in FLAG_KEYS:
-            row[k] = 100.0 * float(np.mean(fl[k]))
+        for k in dict.fromkeys((*FLAG_KEYS, *fl)):  # a flag the env does not report: NaN
+            row[k] = 100.0 * float(np.mean(fl[k])) if k in fl and fl[k].size else math.nan
+        if "roll_deg" in tr:  # a TowFish3D-v0 episode
+            row.update(
+                rms_roll_deg=rms(tr["roll_deg"]),
+                peak_roll_deg=peak(tr["roll_deg"]),
+                rms_yaw_deg=rms(tr["yaw_deg"]),
+                peak_yaw_deg=peak(tr["yaw_deg"]),
+                rms_y_m=rms(tr["y_m"]),
+                rms_rudder_deg=rms(tr["delta_r_deg"][1:]),
+                rms_force_y_N=rms(tr["u_y_N"][1:]),
+            )
         out.append(row)
     return out
 
@@ -213,7 +235,7 @@ def summarize(results: dict[tuple[float, str, str], list[dict]]) -> list[dict[st
     rows = []
     for (speed, scenario_id, label), eps in results.items():
         row: dict[str, Any] = {"speed": speed, "scenario": scenario_id, "policy": label, "n": len(eps)}
-        for key, _, _ in METRICS:
+        for key, _, _ in (*METRICS, *(METRICS_3D if eps and "rms_roll_deg" in eps[0] else ())):
             m, h = mean_ci([e[key] for e in eps])
             row[key] = m
             row[key + "_ci95"] = h
@@ -284,7 +306,7 @@ def cvar(values: Sequence[float], level: float = CVAR_LEVEL) -> float:
 def at_limit_percent(batch: EpisodeBatch) -> np.ndarray:
     """Per episode: % of its steps with any actuator limit active (fin angle or rate, force, stop)."""
     any_flag = None
-    for key in FLAG_KEYS:
+    for key in batch.flags:
         flags = np.nan_to_num(batch.flags[key], nan=0.0) > 0.5
         any_flag = flags if any_flag is None else any_flag | flags
     steps = np.maximum(batch.steps, 1)
@@ -318,6 +340,7 @@ def robustness_rows(
 __all__ = [
     "CVAR_LEVEL",
     "METRICS",
+    "METRICS_3D",
     "SETTLING_BAND",
     "WEAR_METRICS",
     "at_limit_percent",

@@ -87,6 +87,7 @@ def plot_histories(
     entries = entries or {}
     fig, axes = plt.subplots(len(PANELS), 2, figsize=(11, 9), sharey="row", width_ratios=(3, 2), layout="constrained")
     limits = batches[0].scenario.limits
+    limits = getattr(limits, "longitudinal", limits)  # TowFish3D-v0: the panels are the longitudinal ones
     for b in batches:
         t = b.time
         label = b.label + (" (failed)" if b.failed[episode] else "")

@@ -8,20 +8,30 @@ import math
 from collections.abc import Sequence
 from pathlib import Path
 
-from towfish_agents.evaluation.metrics import METRICS, WEAR_METRICS, robustness_rows, summarize_wear, wear_metrics
+from towfish_agents.evaluation.metrics import (
+    METRICS,
+    METRICS_3D,
+    WEAR_METRICS,
+    robustness_rows,
+    summarize_wear,
+    wear_metrics,
+)
 from towfish_agents.evaluation.runner import MANIFEST, MANIFEST_TOOL, STREAM_DIR, Evaluation
 from towfish_agents.evaluation.tables import fmt_ci, sig_format, write_csv
 
 
 def speed_table_md(rows: list[dict], speed: float, settling_note: bool = True) -> str:
     """Markdown table of one speed (mean ± 95 % CI half-width over episodes)."""
-    header = ["scenario", "policy", "n", *[h for _, h, _ in METRICS], "failures"]
+    metrics = METRICS
+    if any("rms_roll_deg" in r for r in rows if r["speed"] == speed):  # TowFish3D-v0: the lateral columns too
+        metrics = (*METRICS, *METRICS_3D)
+    header = ["scenario", "policy", "n", *[h for _, h, _ in metrics], "failures"]
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join(["---"] * 3 + ["---:"] * (len(header) - 3)) + "|"]
     for r in rows:
         if r["speed"] != speed:
             continue
         cells = [r["scenario"], f"`{r['policy']}`", str(r["n"])]
-        for key, _, fmt in METRICS:
+        for key, _, fmt in metrics:
             if key == "settling_s" and not math.isfinite(r[key]) and r["scenario_settling"]:
                 cells.append("> 60")
             else:
@@ -56,8 +66,11 @@ def comparison_md(rows: list[dict]) -> str:
             f"| {r['J_lqr']:.2f} | {ratio} | {ci} | {100 * r['learned_better_frac']:.0f} % |"
         )
     text = "\n".join(lines) + "\n"
-    against_lqr = all(r["lqr"].startswith("lqr") for r in rows)
+    against_lqr3d = all(r["lqr"].startswith("lqr3d") for r in rows)
+    against_lqr = not against_lqr3d and all(r["lqr"].startswith("lqr") for r in rows)
     goal = " (the learned-vs-LQR goal: ≤ 1.0 at 0.5 m/s, ≤ 1.1 at 3 m/s)" if against_lqr else ""
+    if against_lqr3d:
+        goal = " (the TowFish3D goal: ≤ 1.0 against the better of the LQRs at 0.5 and 3 m/s)"
     text += (
         "\nratio = mean J (policy) / mean J (reference) over the same seeds; 95 % CI from a paired BCa bootstrap "
         f"(4999 resamples). 'goal (pooled)' pools the default-limits impulse scenarios{goal}. "

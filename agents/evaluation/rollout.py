@@ -28,6 +28,23 @@ TRACE_KEYS = ("theta_deg", "depth_m", "delta_s_deg", "u_mbar_N", "r1_m")
 """Info keys recorded at reset and after every step: (n_episodes, T + 1) arrays."""
 FLAG_KEYS = ("fin_saturated", "fin_rate_limited", "force_saturated", "rail_stop")
 """Boolean info keys recorded after every step: (n_episodes, T) arrays of 0/1."""
+TRACE_KEYS_3D = ("y_m", "roll_deg", "yaw_deg", "delta_r_deg", "u_y_N", "ry_m")
+"""TowFish3D-v0's lateral-directional info keys, recorded beside :data:`TRACE_KEYS`."""
+FLAG_KEYS_3D = ("fin_saturated", "rail_stop", "rudder_saturated", "lateral_rail_stop")
+"""TowFish3D-v0's boolean info keys (it reports no fin-rate or force flags: those columns stay NaN)."""
+INFO_ALIASES_3D = {"u_mbar_N": "u_x_N", "r1_m": "rx_m"}
+"""Trace key -> TowFish3D-v0's info key for the same quantity: the longitudinal mass's force and position
+(TowFish-v0's u_m̄ and r₁, on the longitudinal rail)."""
+
+
+def recorded_keys(env: gym.Env) -> tuple[tuple[str, ...], tuple[str, ...], dict[str, str], float]:
+    """(trace keys, flag keys, trace key -> info key, control period in s) of the episodes on ``env``."""
+    spec = getattr(env, "spec", None)
+    if spec is not None and spec.id == "TowFish3D-v0":
+        from towfish_env.envs.towfish3d_v0 import DT
+
+        return (*TRACE_KEYS, *TRACE_KEYS_3D), FLAG_KEYS_3D, INFO_ALIASES_3D, DT
+    return TRACE_KEYS, FLAG_KEYS, {}, float(env.unwrapped.dt)
 
 
 @dataclasses.dataclass
@@ -110,9 +127,11 @@ def run_episodes(
     forget = getattr(policy, "reset_episodes", None)
     if callable(forget):  # a stateful policy (the MPC's warm starts): nothing carries over from earlier episodes
         forget()
-    trace_keys = (*TRACE_KEYS, *extra_traces)
+    base_keys, flag_keys, info_key, dt = recorded_keys(envs[0])
+    trace_keys = (*base_keys, *extra_traces)
+    source = [(k, info_key.get(k, k)) for k in trace_keys]
     traces = {k: np.full((n, horizon + 1), np.nan) for k in trace_keys}
-    flags = {k: np.full((n, horizon), np.nan) for k in FLAG_KEYS}
+    flags = {k: np.full((n, horizon), np.nan) for k in flag_keys}
     cost, raw_cost = np.zeros(n), np.zeros(n)
     steps = np.zeros(n, dtype=int)
     failed = np.zeros(n, dtype=bool)
@@ -123,8 +142,8 @@ def run_episodes(
     def start(lane: int, i: int) -> None:
         seed = seeds[i]
         obs[lane], info = envs[lane].reset(seed=None if seed is None else int(seed), options=reset_options)
-        for k in trace_keys:
-            traces[k][i, 0] = info[k]
+        for k, name in source:
+            traces[k][i, 0] = info[name]
         episode[lane], t[lane] = i, 0
         fresh[lane] = True
 
@@ -152,9 +171,9 @@ def run_episodes(
             obs[lane], reward, terminated, truncated, info = envs[lane].step(a)
             cost[i] -= reward
             raw_cost[i] += info["cost"]
-            for key in trace_keys:
-                traces[key][i, k + 1] = info[key]
-            for key in FLAG_KEYS:
+            for key, name in source:
+                traces[key][i, k + 1] = info[name]
+            for key in flag_keys:
                 flags[key][i, k] = float(info[key])
             t[lane] = k + 1
             if terminated or truncated:
@@ -162,7 +181,6 @@ def run_episodes(
                 episode[lane] = -1
                 if i + lanes < n:
                     start(lane, i + lanes)
-    dt = float(envs[0].unwrapped.dt)
     seed_array = np.array([-1 if s is None else int(s) for s in seeds])
     return EpisodeBatch(label, seed_array, cost, raw_cost, steps, failed, traces, flags, dt, scenario)
 
@@ -181,4 +199,14 @@ def run_scenario(entry: Entry, scenario: Scenario) -> EpisodeBatch:
             env.close()
 
 
-__all__ = ["FLAG_KEYS", "TRACE_KEYS", "EpisodeBatch", "predicts_batches", "run_episodes", "run_scenario"]
+__all__ = [
+    "FLAG_KEYS",
+    "FLAG_KEYS_3D",
+    "TRACE_KEYS",
+    "TRACE_KEYS_3D",
+    "EpisodeBatch",
+    "predicts_batches",
+    "recorded_keys",
+    "run_episodes",
+    "run_scenario",
+]

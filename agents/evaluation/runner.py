@@ -277,9 +277,10 @@ def evaluate(
             entries.append(match)
         ref_entries.append(match)
     if auto_reference:
+        lqr = "lqr3d" if suite.env_id == "TowFish3D-v0" else "lqr"  # the default LQR of the suite's env
         for learned in [e for e in entries if e.kind == "learned"]:
             if not any(is_reference(e.kind) and e.actuators == learned.actuators for e in entries):
-                entries.append(make_entry(f"lqr:{learned.actuators}"))
+                entries.append(make_entry(f"{lqr}:{learned.actuators}"))
     labels = [e.label for e in entries]
     for i, e in enumerate(entries):  # unique labels: the same spec twice, or two runs of one name
         if labels.count(e.label) > 1:

@@ -41,9 +41,18 @@ _TEMPLATE_KEYS = {
     "controllers",
 }
 _SUITE_KEYS = {"name", "version", "speeds", "scenarios", "goal_scenarios", "env_id"}
-ENV_IDS = ("TowFish-v0", "TowFish-v1", "TowFishWaves-v1")
+ENV_IDS = ("TowFish-v0", "TowFish-v1", "TowFishWaves-v1", "TowFish3D-v0")
 """Env ids a suite may name (``env_id``, default TowFish-v0); only TowFish-v1 takes ``randomize``,
-only TowFishWaves-v1 the sea and cable arguments of :data:`WAVES_FIELDS`."""
+only TowFishWaves-v1 the sea and cable arguments of :data:`WAVES_FIELDS`; a TowFish3D-v0 suite takes that env's
+own arguments (:data:`ENV3D_FIELDS`), reset options and actuator sets."""
+ENV3D_FIELDS = (
+    "initial_yaw_deg", "initial_roll_deg", "kick_rate", "kick_std_deg_s", "current", "current_time",
+    "ship_turn_deg", "ship_turn_time", "failure_penalty",
+)  # fmt: skip
+"""The TowFish3D-v0 arguments a TowFish3D suite's scenario may set (speed and actuators come from the run)."""
+RESET3D_OPTIONS = ("initial_yaw_deg", "initial_roll_deg", "state")
+_ENV3D_KICK_RATE = 0.1
+"""TowFish3D-v0's default ``kick_rate`` (1/s)."""
 WAVES_FIELDS = ("sea_state", "waves", "cable", "vessel", "primary_cable", "secondary_cable", "wave_ramp_s")
 _V1_PHYSICS_IDS = ("TowFish-v1", "TowFishWaves-v1")
 _LIMIT_FIELDS = tuple(f.name for f in dataclasses.fields(ActuatorLimits))
@@ -67,7 +76,11 @@ class Scenario:
 
     @property
     def limits(self) -> ActuatorLimits:
-        """The actuator limits of this scenario's env."""
+        """The actuator limits of this scenario's env (TowFish3D-v0: its default TowFish3DLimits)."""
+        if self.env_id == "TowFish3D-v0":
+            from towfish_env.physics.dynamics3d_params import TowFish3DLimits
+
+            return TowFish3DLimits()
         given = {k: v for k, v in self.env_kwargs.items() if k in _LIMIT_FIELDS}
         if self.env_id in _V1_PHYSICS_IDS:
             from towfish_env.envs.towfish_v1 import v1_limits
@@ -79,6 +92,10 @@ class Scenario:
     def params(self) -> TowFishParams:
         """The nominal physical parameters of this scenario's env (what an LQR is designed on;
         with ``randomize`` the plant's coefficients are drawn around them)."""
+        if self.env_id == "TowFish3D-v0":
+            from towfish_env.physics.dynamics3d_params import TowFish3DParams
+
+            return TowFish3DParams()
         if self.env_id in _V1_PHYSICS_IDS:
             from towfish_env.envs.towfish_v1 import v1_params
 
@@ -88,6 +105,10 @@ class Scenario:
     @property
     def random(self) -> bool:
         """True if episodes differ from one another (kicks on, a random initial pitch or drawn coefficients)."""
+        if self.env_id == "TowFish3D-v0":
+            kicks = float(self.env_kwargs.get("kick_rate", _ENV3D_KICK_RATE)) > 0.0
+            fixed = {"initial_yaw_deg", "initial_roll_deg"} <= set(self.reset_options) or "state" in self.reset_options
+            return kicks or not fixed
         kicks = float(self.env_kwargs.get("kick_rate", Disturbances().kick_rate)) > 0.0
         drawn = bool(self.env_kwargs.get("randomize", False))  # True, "bias" or a dict
         sea = self.env_id == "TowFishWaves-v1" and self.env_kwargs.get("sea_state", 4) is not None
@@ -202,6 +223,67 @@ def _suite_path(name_or_path: str | Path) -> Path:
     raise FileNotFoundError(f"no evaluation suite {name_or_path!r}; packaged suites: {available}, or a .yaml path")
 
 
+def _check_seeds(where: str, tid: str, t: dict[str, Any], seen_seeds: dict[int, str]) -> int:
+    """The template's first seed; refuses seeds of the training range and seeds of two scenarios."""
+    if int(t["episodes"]) < 1:
+        raise ValueError(f"{where}: scenario {tid!r}: episodes must be >= 1")
+    start = int(t["seed_start"])
+    if start < EVAL_SEED_MIN:
+        raise ValueError(f"{where}: scenario {tid!r}: seed_start {start} < {EVAL_SEED_MIN} (reserved for training)")
+    for s in range(start, start + int(t["episodes"])):
+        if s in seen_seeds:
+            raise ValueError(f"{where}: seed {s} used by both {seen_seeds[s]!r} and {tid!r}")
+        seen_seeds[s] = tid
+    return start
+
+
+def _load_suite3d(raw: dict[str, Any], path: Path, where: str, speeds: tuple[float, ...]) -> Suite:
+    """A TowFish3D-v0 suite: each scenario's env arguments and reset options are the 6-DOF env's, checked by
+    building the env and resetting it once; actuator sets are its own (``all``, ``lateral``, ...)."""
+    from towfish_env.envs.towfish3d_v0 import TowFish3DEnv
+    from towfish_env.models.towfish3d import TOWFISH3D
+
+    actuator_sets = tuple(TOWFISH3D.actuator_sets)
+    templates, seen_seeds = [], {}
+    for t in raw["scenarios"]:
+        tid = t.get("id", "?")
+        unknown, missing = set(t) - _TEMPLATE_KEYS, _TEMPLATE_KEYS - set(t)
+        if unknown or missing:
+            raise ValueError(f"{where}: scenario {tid!r}: unknown keys {sorted(unknown)}, missing {sorted(missing)}")
+        bad_env = set(t["env_kwargs"]) - set(ENV3D_FIELDS)
+        if bad_env:
+            raise ValueError(
+                f"{where}: scenario {tid!r}: env_kwargs {sorted(bad_env)} not allowed: {sorted(ENV3D_FIELDS)}"
+            )
+        bad_reset = set(t["reset_options"]) - set(RESET3D_OPTIONS)
+        if bad_reset:
+            raise ValueError(
+                f"{where}: scenario {tid!r}: reset_options {sorted(bad_reset)} not allowed: {list(RESET3D_OPTIONS)}"
+            )
+        if not t["actuators"] or not set(t["actuators"]) <= set(actuator_sets):
+            raise ValueError(f"{where}: scenario {tid!r}: actuators must be a subset of {actuator_sets}")
+        if not set(t["controllers"]) <= set(CONTROLLER_KINDS):
+            raise ValueError(f"{where}: scenario {tid!r}: controllers must be a subset of {CONTROLLER_KINDS}")
+        if t["settling"]:
+            raise ValueError(f"{where}: scenario {tid!r}: settling (of an initial pitch) is not measured in 3-D")
+        start = _check_seeds(where, tid, t, seen_seeds)
+        for speed in speeds:  # the env is the one source of its ranges: a bad value fails here, naming the field
+            try:
+                env = TowFish3DEnv(speed=speed, **t["env_kwargs"])
+                env.reset(seed=start, options=dict(t["reset_options"]))
+                env.close()
+            except (TypeError, ValueError) as exc:
+                raise ValueError(f"{where}: scenario {tid!r}: {exc}") from None
+        templates.append({**t, "seed_start": start, "episodes": int(t["episodes"])})
+    ids = [t["id"] for t in templates]
+    if len(set(ids)) != len(ids):
+        raise ValueError(f"{where}: duplicate scenario ids in {ids}")
+    goal = tuple(raw.get("goal_scenarios", ()))
+    if not set(goal) <= set(ids):
+        raise ValueError(f"{where}: goal_scenarios {goal} must be scenario ids {ids}")
+    return Suite(str(raw["name"]), int(raw["version"]), speeds, tuple(templates), goal, str(path), "TowFish3D-v0")
+
+
 def load_suite(name_or_path: str | Path = DEFAULT_SUITE) -> Suite:
     """Load and validate a suite by packaged name (``"suite_v1"``) or YAML path."""
     path = _suite_path(name_or_path)
@@ -219,6 +301,8 @@ def load_suite(name_or_path: str | Path = DEFAULT_SUITE) -> Suite:
     for v in speeds:
         if not SPEED_RANGE[0] <= v <= SPEED_RANGE[1]:
             raise ValueError(f"{where}: speed {v} outside the env's range {SPEED_RANGE} m/s")
+    if env_id == "TowFish3D-v0":
+        return _load_suite3d(raw, path, where, speeds)
     templates = []
     seen_seeds: dict[int, str] = {}
     allowed_env = set(_LIMIT_FIELDS) | set(_DISTURBANCE_FIELDS) | ({"randomize"} if env_id == "TowFish-v1" else set())

@@ -140,8 +140,9 @@ def make_entry(spec: str) -> Entry:
     if actuators is None:
         env_kwargs = getattr(policy, "env_kwargs", {}) or {}
         actuators = env_kwargs.get("actuators", "both")
-    if actuators not in ACTUATOR_SETS:
-        raise ValueError(f"policy {spec!r}: actuators {actuators!r} not in {ACTUATOR_SETS}")
+    allowed = (*ACTUATOR_SETS, *_actuator_sets_3d())
+    if actuators not in allowed:
+        raise ValueError(f"policy {spec!r}: actuators {actuators!r} not in {allowed}")
     if found is not None:
         kind, label = found[0].kind, found[0].make_label(spec, policy)
     else:  # a run directory: say which checkpoint
@@ -150,6 +151,12 @@ def make_entry(spec: str) -> Entry:
         if model_path is not None:
             label = f"{label}@{'best' if Path(model_path).name == 'best_model.zip' else 'final'}"
     return Entry(spec=spec, label=str(label), kind=kind, actuators=actuators, policy=policy)
+
+
+def _actuator_sets_3d() -> tuple[str, ...]:
+    from towfish_env.models.towfish3d import TOWFISH3D
+
+    return tuple(TOWFISH3D.actuator_sets)
 
 
 def trained_speeds(entry: Entry) -> tuple[float, float] | None:
@@ -163,7 +170,10 @@ def trained_speeds(entry: Entry) -> tuple[float, float] | None:
 
 
 def learned_limits_warning(entry: Entry, scenario: Scenario) -> str | None:
-    """A warning if the policy was trained with another action scale than this scenario's."""
+    """A warning if the policy was trained with another action scale than this scenario's (TowFish3D-v0: the
+    training config cannot change its limits, so there is nothing to compare)."""
+    if scenario.env_id == "TowFish3D-v0":
+        return None
     env_kwargs = getattr(entry.policy, "env_kwargs", None) or {}
     trained = {**dataclasses.asdict(ActuatorLimits()), **(env_kwargs.get("limits") or {})}
     trained.update({k: v for k, v in env_kwargs.items() if k in trained})
