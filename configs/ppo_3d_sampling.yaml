@@ -11,7 +11,7 @@ env_kwargs:
   kick_std_deg_s: 10.0
 algo: ppo
 seed: 0
-n_timesteps: !!float 5e5
+n_timesteps: !!float 2.5e5
 policy: MlpPolicy
 n_envs: 4
 normalize: true
