@@ -16,7 +16,7 @@ import math
 import re
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationInfo, field_validator, model_validator
 
 from towfish_env.physics.parameters import SPEED_RANGE, ActuatorLimits, Disturbances, TowFishParams
 
@@ -184,18 +184,23 @@ class ResidualConfig(_Strict):
 
     @field_validator("variant")
     @classmethod
-    def _known_variant(cls, value: str | None, info: Any = None) -> str | None:
-        if value is None:
-            return value
-        if info is not None and getattr(info, "data", {}).get("controller") == "lqr3d":
-            if value != "coupled":
+    def _known_variant(cls, value: str | None, info: ValidationInfo) -> str | None:
+        if info.data.get("controller") == "lqr3d":
+            if value not in (None, "coupled"):
                 raise ValueError(f"lqr3d's variant must be null or 'coupled' (the full-state LQR), got {value!r}")
             return value
-        from towfish_env.control.lqr import VARIANTS  # lazily: python-control costs seconds to import
+        return _check_lqr_variant(value)
 
-        if value not in VARIANTS:
-            raise ValueError(f"must be one of {list(VARIANTS)} (LQRPolicy variants), got {value!r}")
+
+def _check_lqr_variant(value: str | None) -> str | None:
+    """``value`` if it is None or an LQRPolicy variant, else a ValueError listing them."""
+    if value is None:
         return value
+    from towfish_env.control.lqr import VARIANTS  # lazily: python-control costs seconds to import
+
+    if value not in VARIANTS:
+        raise ValueError(f"must be one of {list(VARIANTS)} (LQRPolicy variants), got {value!r}")
+    return value
 
 
 PRETRAIN_SEED_END = 10_000
@@ -245,7 +250,7 @@ class PretrainConfig(_Strict):
     @field_validator("variant")
     @classmethod
     def _known_variant(cls, value: str | None) -> str | None:
-        return ResidualConfig._known_variant(value)
+        return _check_lqr_variant(value)
 
     @model_validator(mode="after")
     def _consistent(self) -> PretrainConfig:

@@ -1,0 +1,210 @@
+"""Learned agents on TowFish3D-v0: the config's env section, the residual on lqr3d, a smoke training, the
+loader, and `towfish evaluate` on the 3-D suite (suite3d_v1) with its paired ratios."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import yaml
+
+import towfish_env  # noqa: F401
+from towfish_agents.commands.cli import main
+from towfish_agents.common.config import ConfigError, load_config, parse_config
+from towfish_agents.common.residual import base_controller, residual_action
+from towfish_agents.common.trained import load_trained
+from towfish_agents.evaluation.runner import evaluate
+from towfish_agents.evaluation.scenarios import load_suite
+from towfish_env.models.towfish3d import LQR3DPolicy
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+SMOKE = CONFIGS / "ppo_residual_3d_smoke.yaml"
+
+
+def _smoke() -> dict:
+    return yaml.safe_load(SMOKE.read_text())
+
+
+# ---------------------------------------------------------------------------------------------
+# Config
+def test_3d_configs_parse_and_name_their_env():
+    for name in ("ppo_residual_3d_sampling", "ppo_residual_3d_search", "ppo_3d_sampling", "ppo_3d_search"):
+        cfg = load_config(CONFIGS / f"{name}.yaml")
+        env_id, kwargs = cfg.training_env()
+        assert env_id == "TowFish3D-v0" and kwargs["actuators"] == "all" and cfg.env_kwargs() == {}
+        assert cfg.nominal_env() == (env_id, kwargs)
+        assert (cfg.residual is not None) == ("residual" in name)
+    cfg = load_config(SMOKE)
+    assert (cfg.residual.controller, cfg.residual.variant) == ("lqr3d", None)
+    # the resolved config round-trips (a run folder's config.yaml, read again on --resume)
+    assert parse_config(yaml.safe_load(yaml.safe_dump(cfg.to_yaml_dict()))) == cfg
+
+
+@pytest.mark.parametrize(
+    ("change", "needles"),
+    [
+        ({"env": {"speed": 0.5}}, ["env:", "TowFish3D-v0 takes its arguments in env_kwargs"]),
+        ({"residual": {"controller": "lqr"}}, ["residual.controller 'lqr' does not drive TowFish3D-v0", "'lqr3d'"]),
+        ({"residual": {"controller": "lqr3d", "variant": "lowgain"}}, ["residual.variant", "'coupled'"]),
+        ({"env_kwargs": {"speed": 0.5, "actuators": "both"}}, ["env_kwargs", "actuators"]),
+        ({"env_kwargs": {"speed": 9.0}}, ["env_kwargs", "speed"]),
+        ({"eval_env_id": "TowFish-v0"}, ["eval_env_id 'TowFish-v0'", "same model"]),
+    ],
+)
+def test_bad_3d_config_is_one_clear_error(tmp_path, change, needles):
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump({**_smoke(), **change}))
+    with pytest.raises(ConfigError) as err:
+        load_config(path)
+    for needle in needles:
+        assert needle in str(err.value)
+    assert str(path) in str(err.value)
+
+
+def test_lqr3d_residual_on_the_longitudinal_env_is_refused(tmp_path):
+    path = tmp_path / "bad.yaml"
+    data = {"algo": "ppo", "n_timesteps": 1000, "n_steps": 64, "residual": {"controller": "lqr3d"}}
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(ConfigError, match="residual.controller 'lqr3d' does not drive TowFish-v0"):
+        load_config(path)
+
+
+def test_base_controller_lqr3d_is_the_evaluated_lqr():
+    """The residual's base is the controller `towfish evaluate` runs as lqr3d:all[:coupled] (same actions)."""
+    env = gym.make("TowFish3D-v0", speed=3.0, actuators="all")
+    obs = np.stack([env.reset(seed=s)[0] for s in range(5)])
+    env.close()
+    for variant, coupled in ((None, False), ("coupled", True)):
+        base = base_controller({"speed": 3.0, "actuators": "all"}, "lqr3d", variant, "TowFish3D-v0")
+        assert isinstance(base, LQR3DPolicy) and base.coupled == coupled
+        np.testing.assert_array_equal(base.predict(obs)[0], LQR3DPolicy("all", coupled=coupled).predict(obs)[0])
+    lateral = base_controller({"actuators": "lateral"}, "lqr3d", None, "TowFish3D-v0")
+    assert lateral.actuators == "lateral" and lateral.predict(obs)[0].shape == (5, 2)
+    with pytest.raises(ValueError, match="coupled is for actuators='all'"):
+        base_controller({"actuators": "lateral"}, "lqr3d", "coupled", "TowFish3D-v0")
+    with pytest.raises(ValueError, match="drives TowFish3D-v0 only"):
+        base_controller({}, "lqr3d", None, "TowFish-v0")
+    with pytest.raises(ValueError, match="designed on TowFish-v0's model"):
+        base_controller({}, "lqr", None, "TowFish3D-v0")
+
+
+# ---------------------------------------------------------------------------------------------
+# A few hundred steps of training, then the loader and the evaluation
+@pytest.fixture(scope="module")
+def run(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("runs") / "ppo_residual_3d_smoke"
+    assert main(["train", str(SMOKE), "--output", str(out), "--no-progress"]) == 0
+    return out
+
+
+def test_smoke_run_trains_and_replays_its_evaluation(run):
+    """The EvalCallback ran lqr3d + residual in the wrapped 3-D eval env; load_trained replays that episode."""
+    cfg = load_config(run / "config.yaml")
+    evaluations = np.load(run / "evaluations.npz")
+    assert int(evaluations["timesteps"][-1]) == cfg.n_timesteps
+    policy = load_trained(run, which="best")
+    assert policy.name == "ppo+lqr3d:ppo_residual_3d_smoke" and policy.actuators == "all"
+    assert isinstance(policy.base, LQR3DPolicy) and policy.residual_scale == pytest.approx(0.3)
+    assert policy.env_id == "TowFish3D-v0" and policy.env_kwargs["speed"] == 0.5
+
+    def replay(controller) -> float:
+        env = policy.make_env()
+        obs, _ = env.reset(seed=cfg.eval_seed)
+        total, done = 0.0, False
+        while not done:
+            obs, reward, terminated, truncated, _ = env.step(controller.predict(obs)[0])
+            total += reward
+            done = terminated or truncated
+        env.close()
+        return total
+
+    logged = float(evaluations["results"][-1][0])
+    assert replay(policy) == pytest.approx(logged, rel=1e-5)
+    assert replay(LQR3DPolicy("all")) != pytest.approx(logged, rel=1e-6)  # the residual acted
+    obs = np.stack([policy.make_env().reset(seed=s)[0] for s in range(3)])
+    expected = residual_action(LQR3DPolicy("all").predict(obs)[0], policy.network_action(obs), 0.3)
+    np.testing.assert_array_equal(policy.predict(obs)[0], expected)
+
+
+def test_evaluate_runs_the_3d_suite_with_paired_ratios(run):
+    ev = evaluate(
+        ["lqr3d:all", "lqr3d:all:coupled", str(run)],
+        speeds=[0.5],
+        suite="suite3d_v1",
+        episodes=3,
+        scenarios=["kicks3d"],
+        progress=False,
+    )
+    labels = {e.label for e in ev.entries}
+    assert labels == {"lqr3d:all", "lqr3d:all:coupled", "ppo+lqr3d:ppo_residual_3d_smoke@best"}
+    pairs = {(r["lqr"], r["scenario"]) for r in ev.comparison}
+    assert pairs == {(ref, sid) for ref in ("lqr3d:all", "lqr3d:all:coupled") for sid in ("kicks3d", "goal (pooled)")}
+    # The LQR's J is that of a plain loop over the scenario's seeds and reset options (independent of the runner).
+    sc = load_suite("suite3d_v1").scenarios(0.5, episodes=3, only=["kicks3d"])[0]
+    lqr = LQR3DPolicy("all")
+    for ep in ev.episodes[(0.5, "kicks3d", "lqr3d:all")]:
+        env = gym.make("TowFish3D-v0", speed=0.5, actuators="all", **sc.env_kwargs)
+        obs, _ = env.reset(seed=ep["seed"], options=sc.reset_options)
+        total, done = 0.0, False
+        while not done:
+            obs, reward, terminated, truncated, _ = env.step(lqr.predict(obs)[0])
+            total -= reward
+            done = terminated or truncated
+        env.close()
+        assert ep["J"] == pytest.approx(total, rel=1e-12)
+        assert ep["rms_roll_deg"] > 0 and ep["rms_yaw_deg"] > 0  # the lateral metrics are recorded
+    batch = ev.batches[(0.5, "kicks3d", "lqr3d:all")]
+    assert batch.dt == pytest.approx(0.1) and np.isfinite(batch.traces["yaw_deg"]).all()
+    assert set(batch.flags) == {"fin_saturated", "rail_stop", "rudder_saturated", "lateral_rail_stop"}
+
+
+def test_learned_3d_agent_gets_lqr3d_as_its_default_reference(run):
+    ev = evaluate([str(run)], speeds=[0.5], suite="suite3d_v1", episodes=1, scenarios=["kicks3d"], progress=False)
+    assert [e.spec for e in ev.entries][1:] == ["lqr3d:all"]
+
+
+def test_cli_writes_the_3d_tables(run, tmp_path):
+    out = tmp_path / "ev"
+    args = ["evaluate", "--suite", "suite3d_v1", "--policy", str(run), "--speed", "0.5", "--episodes", "2"]
+    assert main([*args, "--scenario", "kicks3d", "--no-plots", "--quiet", "--out", str(out)]) == 0
+    table = (out / "table_0.5ms.md").read_text()
+    assert "RMS φ (°)" in table and "RMS ψ (°)" in table and "`lqr3d:all`" in table
+    assert "the TowFish3D goal" in (out / "comparison.md").read_text()
+
+
+# ---------------------------------------------------------------------------------------------
+# The 3-D suite file
+def test_suite3d_loads_with_its_env_and_seeds():
+    suite = load_suite("suite3d_v1")
+    assert suite.env_id == "TowFish3D-v0" and {0.5, 3.0} <= set(suite.speeds)
+    assert suite.goal_scenarios == ("kicks3d", "kicks3d_strong")
+    for sc in suite.scenarios(3.0):
+        assert sc.random and min(sc.seeds) >= 30_000
+        env = sc.make_env("all")
+        assert env.spec.id == "TowFish3D-v0" and env.unwrapped.speed == 3.0
+        env.close()
+
+
+@pytest.mark.parametrize(
+    ("change", "needle"),
+    [
+        ({"env_kwargs": {"initial_pitch_deg": 15.0}}, "env_kwargs ['initial_pitch_deg'] not allowed"),
+        ({"env_kwargs": {"kick_rate": -1.0}}, "kick_rate"),
+        ({"reset_options": {"initial_pitch_deg": 15.0}}, "reset_options ['initial_pitch_deg'] not allowed"),
+        ({"reset_options": {"initial_yaw_deg": 120.0}}, "initial_yaw_deg"),
+        ({"actuators": ["both"]}, "actuators must be a subset of"),
+        ({"settling": True}, "settling"),
+        ({"seed_start": 5}, "reserved for training"),
+    ],
+)
+def test_bad_3d_suite_is_one_clear_error(tmp_path, change, needle):
+    raw = yaml.safe_load(Path(load_suite("suite3d_v1").source).read_text())
+    raw["scenarios"] = [{**raw["scenarios"][0], **change}]
+    raw["goal_scenarios"] = []
+    path = tmp_path / "bad3d.yaml"
+    path.write_text(yaml.safe_dump(raw))
+    with pytest.raises(ValueError, match="kicks3d") as err:
+        load_suite(path)
+    assert needle in str(err.value)
