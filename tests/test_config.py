@@ -55,7 +55,7 @@ def test_multispeed_config_draws_speed_over_the_whole_range():
 
 def test_fixed_speed_configs_match_their_names():
     for path in CONFIGS:
-        speed = load_config(path).env_kwargs().get("speed")
+        speed = load_config(path).training_env()[1].get("speed")  # TowFish3D-v0 configs: in env_kwargs
         if "sampling" in path.stem:
             assert speed == 0.5
         if "search" in path.stem:

@@ -30,7 +30,7 @@ def _smoke() -> dict:
 # ---------------------------------------------------------------------------------------------
 # Config
 def test_3d_configs_parse_and_name_their_env():
-    for name in ("ppo_residual_3d_sampling", "ppo_residual_3d_search", "ppo_3d_sampling", "ppo_3d_search"):
+    for name in ("ppo_residual_3d_sampling", "ppo_residual_3d_sampling_strong", "ppo_residual_3d_search", "ppo_3d_search"):
         cfg = load_config(CONFIGS / f"{name}.yaml")
         env_id, kwargs = cfg.training_env()
         assert env_id == "TowFish3D-v0" and kwargs["actuators"] == "all" and cfg.env_kwargs() == {}
