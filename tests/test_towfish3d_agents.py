@@ -30,7 +30,8 @@ def _smoke() -> dict:
 # ---------------------------------------------------------------------------------------------
 # Config
 def test_3d_configs_parse_and_name_their_env():
-    for name in ("ppo_residual_3d_sampling", "ppo_residual_3d_sampling_strong", "ppo_residual_3d_search", "ppo_3d_search"):
+    names = ("ppo_residual_3d_sampling", "ppo_residual_3d_sampling_strong", "ppo_residual_3d_search", "ppo_3d_search")
+    for name in names:
         cfg = load_config(CONFIGS / f"{name}.yaml")
         env_id, kwargs = cfg.training_env()
         assert env_id == "TowFish3D-v0" and kwargs["actuators"] == "all" and cfg.env_kwargs() == {}
@@ -67,7 +68,7 @@ def test_lqr3d_residual_on_the_longitudinal_env_is_refused(tmp_path):
     path = tmp_path / "bad.yaml"
     data = {"algo": "ppo", "n_timesteps": 1000, "n_steps": 64, "residual": {"controller": "lqr3d"}}
     path.write_text(yaml.safe_dump(data))
-    with pytest.raises(ConfigError, match="residual.controller 'lqr3d' does not drive TowFish-v0"):
+    with pytest.raises(ConfigError, match=r"residual\.controller 'lqr3d' does not drive TowFish-v0"):
         load_config(path)
 
 
