@@ -292,20 +292,23 @@ def test_the_headline_agents_load_and_beat_the_passive_fish():
 def test_pretrained_agents_load_and_evaluate():
     names = ev.available_pretrained()
     assert {"ppo_residual_sampling", "ppo_residual_search"} <= set(names)  # the README's headline command
-    suite = load_suite()
     for name in names:
         entry = ev.make_entry(f"pretrained:{name}")
-        assert entry.kind == "learned" and entry.actuators in ("fins", "mass", "both")
+        three_d = entry.policy.env_id == "TowFish3D-v0"  # the 6-DOF agents run on the 3-D suite
+        suite = load_suite("suite3d_v1" if three_d else "suite_v1")
+        scenarios = ["kicks3d"] if three_d else ["pitch15", "kicks"]
+        assert entry.kind == "learned" and entry.actuators in (("all",) if three_d else ("fins", "mass", "both"))
         folder = ev.pretrained_dir() / name
         assert sum(p.stat().st_size for p in folder.iterdir()) < 1_000_000, f"{name} is too big to ship"
         lo, hi = ev.trained_speeds(entry) or (0.5, 3.0)
         speeds = sorted({v for v in suite.speeds if lo <= v <= hi} & {lo, hi})
         assert speeds, f"{name}: trained at {lo}-{hi} m/s, no suite speed there"
-        out = ev.evaluate([entry], speeds, episodes=2, scenarios=["pitch15", "kicks"], progress=False)
+        out = ev.evaluate([entry], speeds, suite=suite, episodes=2, scenarios=scenarios, progress=False)
         for speed in speeds:
-            eps = out.episodes[(speed, "kicks", entry.label)]
+            eps = out.episodes[(speed, scenarios[-1], entry.label)]
             assert len(eps) == 2 and all(np.isfinite(e["J"]) and e["steps"] > 0 for e in eps)
-        assert {r["lqr"] for r in out.comparison} == {f"lqr:{entry.actuators}:{LQRPolicy.default_variant}"}
+        reference = "lqr3d:all" if three_d else f"lqr:{entry.actuators}:{LQRPolicy.default_variant}"
+        assert {r["lqr"] for r in out.comparison} == {reference}
 
 
 def test_suite_with_a_repeated_key_is_refused(tmp_path):

@@ -209,3 +209,24 @@ def test_bad_3d_suite_is_one_clear_error(tmp_path, change, needle):
     with pytest.raises(ValueError, match="kicks3d") as err:
         load_suite(path)
     assert needle in str(err.value)
+
+
+# ---------------------------------------------------------------------------------------------
+# The shipped 3-D agent
+def test_shipped_3d_residual_loads_and_beats_the_lqr_on_a_strong_kick_episode():
+    """pretrained:ppo_residual_3d_search is LQR + network on TowFish3D-v0 at 3 m/s; on the first kicks3d_strong
+    episode its J is below lqr3d:all's (docs/towfish3d.md: 98 % of the 50 episodes)."""
+    ev = evaluate(
+        ["pretrained:ppo_residual_3d_search", "lqr3d:all"],
+        speeds=[3.0],
+        suite="suite3d_v1",
+        episodes=1,
+        scenarios=["kicks3d_strong"],
+        progress=False,
+    )
+    learned, lqr = ev.entries
+    assert learned.kind == "learned" and learned.actuators == "all" and isinstance(learned.policy.base, LQR3DPolicy)
+    assert learned.policy.env_id == "TowFish3D-v0" and learned.policy.env_kwargs["speed"] == 3.0
+    j_learned = ev.episodes[(3.0, "kicks3d_strong", learned.label)][0]["J"]
+    j_lqr = ev.episodes[(3.0, "kicks3d_strong", lqr.label)][0]["J"]
+    assert 0.0 < j_learned < j_lqr
