@@ -230,3 +230,10 @@ def test_shipped_3d_residual_loads_and_beats_the_lqr_on_a_strong_kick_episode():
     j_learned = ev.episodes[(3.0, "kicks3d_strong", learned.label)][0]["J"]
     j_lqr = ev.episodes[(3.0, "kicks3d_strong", lqr.label)][0]["J"]
     assert 0.0 < j_learned < j_lqr
+
+
+def test_agents_of_the_other_env_family_are_refused_in_one_line():
+    with pytest.raises(ValueError, match=r"trained on TowFish3D-v0; suite_v1 runs TowFish-v0: use a TowFish3D suite"):
+        evaluate(["pretrained:ppo_residual_3d_search"], speeds=[3.0], episodes=1, progress=False)
+    with pytest.raises(ValueError, match=r"trained on TowFish-v0; suite3d_v1 runs TowFish3D-v0: use a TowFish suite"):
+        evaluate(["pretrained:ppo_residual_search"], speeds=[3.0], suite="suite3d_v1", episodes=1, progress=False)

@@ -276,8 +276,14 @@ def evaluate(
             match = make_entry(ref)
             entries.append(match)
         ref_entries.append(match)
+    three_d = suite.env_id == "TowFish3D-v0"
+    for e in entries:  # a 6-DOF agent has other observations and actions than the longitudinal envs' (and back)
+        trained_on = getattr(e.policy, "env_id", None) if e.kind == "learned" else None
+        if trained_on is not None and (trained_on == "TowFish3D-v0") != three_d:
+            where = "a TowFish3D suite (--suite suite3d_v1)" if not three_d else "a TowFish suite (e.g. suite_v1)"
+            raise ValueError(f"{e.label} was trained on {trained_on}; {suite.name} runs {suite.env_id}: use {where}")
     if auto_reference:
-        lqr = "lqr3d" if suite.env_id == "TowFish3D-v0" else "lqr"  # the default LQR of the suite's env
+        lqr = "lqr3d" if three_d else "lqr"  # the default LQR of the suite's env
         for learned in [e for e in entries if e.kind == "learned"]:
             if not any(is_reference(e.kind) and e.actuators == learned.actuators for e in entries):
                 entries.append(make_entry(f"{lqr}:{learned.actuators}"))
