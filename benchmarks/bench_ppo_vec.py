@@ -2,6 +2,7 @@
 
     python benchmarks/bench_ppo_vec.py           # prints the table
     python benchmarks/bench_ppo_vec.py --write   # also updates benchmarks/results/ppo_vec.{md,csv}
+    python benchmarks/bench_ppo_vec.py --env TowFish3D-v0 --n-envs 4   # the 6-DOF env (TowFish3DSB3VecEnv); prints
 
 Both sides are built as ``towfish train`` builds them: ``make_vec_env`` (a ``Monitor`` per
 ``gym.make`` env, ``DummyVecEnv``) against :class:`towfish_agents.common.vec_env.TowFishSB3VecEnv` with
@@ -43,25 +44,25 @@ class EnvTimer(VecEnvWrapper):
         return out
 
 
-def make_env(kind: str, n_envs: int, seed: int):
+def make_env(kind: str, n_envs: int, seed: int, env_id: str = "TowFish-v0"):
     if kind == "DummyVecEnv of gym.make":
         from stable_baselines3.common.env_util import make_vec_env
         from stable_baselines3.common.vec_env import DummyVecEnv
 
-        return make_vec_env("TowFish-v0", n_envs=n_envs, seed=seed, vec_env_cls=DummyVecEnv)
-    from towfish_agents.common.vec_env import TowFishSB3VecEnv
+        return make_vec_env(env_id, n_envs=n_envs, seed=seed, vec_env_cls=DummyVecEnv)
+    from towfish_agents.common.vec_env import TowFish3DSB3VecEnv, TowFishSB3VecEnv
 
-    venv = TowFishSB3VecEnv(n_envs, monitor=True)
+    venv = (TowFish3DSB3VecEnv if env_id == "TowFish3D-v0" else TowFishSB3VecEnv)(n_envs, monitor=True)
     venv.seed(seed)
     return venv
 
 
-def run(kind: str, n_envs: int, timesteps: int) -> dict:
+def run(kind: str, n_envs: int, timesteps: int, env_id: str = "TowFish-v0") -> dict:
     import torch
     from stable_baselines3 import PPO
 
     torch.set_num_threads(1)
-    env = EnvTimer(make_env(kind, n_envs, seed=0))
+    env = EnvTimer(make_env(kind, n_envs, seed=0, env_id=env_id))
     model = PPO("MlpPolicy", env, n_steps=2048 // n_envs, seed=0, device="cpu")
     start = time.perf_counter()
     model.learn(total_timesteps=timesteps)
@@ -83,23 +84,29 @@ def main() -> int:
         "--write", action="store_true", help="update the committed files in benchmarks/results/ (default: only print)"
     )
     parser.add_argument("--results-dir", type=Path, default=RESULTS, help="where --write puts the files")
+    parser.add_argument("--env", choices=("TowFish-v0", "TowFish3D-v0"), default="TowFish-v0")
     args = parser.parse_args()
+    if args.write and args.env != "TowFish-v0":
+        parser.error("--write updates the TowFish-v0 table; the TowFish3D-v0 comparison only prints")
     from bench_step import load_average, machine, publish
 
     load_start = load_average()
 
-    kinds = ["DummyVecEnv of gym.make", "TowFishSB3VecEnv (batched)"]
+    kinds = [
+        "DummyVecEnv of gym.make",
+        "TowFish3DSB3VecEnv (batched)" if args.env == "TowFish3D-v0" else "TowFishSB3VecEnv (batched)",
+    ]
     for kind in kinds:  # load the compiled kernels (numba cache) outside the timings
-        warm = make_env(kind, 2, seed=0)
+        warm = make_env(kind, 2, seed=0, env_id=args.env)
         warm.reset()
-        warm.step(np.zeros((2, 2), dtype=np.float32))
+        warm.step(np.zeros((2, warm.action_space.shape[0]), dtype=np.float32))
         warm.close()
     rows = []
     for n in args.n_envs:
         results = {k: [] for k in kinds}
         for _ in range(args.repeats):
             for kind in kinds:  # interleaved, so both see the same load
-                results[kind].append(run(kind, n, args.timesteps))
+                results[kind].append(run(kind, n, args.timesteps, args.env))
         for kind in kinds:
             best = max(results[kind], key=lambda r: r["steps_per_s"])
             rows.append({"n_envs": n, "env": kind, **best, "all": [r["steps_per_s"] for r in results[kind]]})

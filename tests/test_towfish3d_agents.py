@@ -9,12 +9,15 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import yaml
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.vec_env import DummyVecEnv
 
 import towfish_env  # noqa: F401
 from towfish_agents.commands.cli import main
 from towfish_agents.common.config import ConfigError, load_config, parse_config
 from towfish_agents.common.residual import base_controller, residual_action
 from towfish_agents.common.trained import load_trained
+from towfish_agents.common.vec_env import TowFish3DSB3VecEnv
 from towfish_agents.evaluation.runner import evaluate
 from towfish_agents.evaluation.scenarios import load_suite
 from towfish_env.models.towfish3d import LQR3DPolicy
@@ -237,3 +240,32 @@ def test_agents_of_the_other_env_family_are_refused_in_one_line():
         evaluate(["pretrained:ppo_residual_3d_search"], speeds=[3.0], episodes=1, progress=False)
     with pytest.raises(ValueError, match=r"trained on TowFish-v0; suite3d_v1 runs TowFish3D-v0: use a TowFish suite"):
         evaluate(["pretrained:ppo_residual_search"], speeds=[3.0], suite="suite3d_v1", episodes=1, progress=False)
+
+
+def test_batched_3d_sb3_vec_env_steps_as_the_dummy_vec_env():
+    """TowFish3DSB3VecEnv (what `towfish train` uses for TowFish3D-v0 with n_envs > 1) gives DummyVecEnv's
+    observations, float32 rewards, dones, terminal observations and Monitor episodes, through two autoresets."""
+    kwargs = {"speed": 3.0, "actuators": "all", "kick_rate": 0.5, "kick_std_deg_s": 20.0}
+    dummy = make_vec_env("TowFish3D-v0", n_envs=3, seed=7, env_kwargs=kwargs, vec_env_cls=DummyVecEnv)
+    batched = TowFish3DSB3VecEnv(3, monitor=True, **kwargs)
+    batched.seed(7)
+    np.testing.assert_array_equal(dummy.reset(), batched.reset())
+    rng = np.random.default_rng(0)
+    ends = 0
+    for _ in range(1300):
+        action = rng.uniform(-1, 1, (3, 4)).astype(np.float32)
+        (oa, ra, da, ia), (ob, rb, db, ib) = dummy.step(action), batched.step(action)
+        np.testing.assert_array_equal(oa, ob)
+        assert ra.dtype == rb.dtype == np.float32
+        np.testing.assert_array_equal(ra, rb)
+        np.testing.assert_array_equal(da, db)
+        for a, b in zip(ia, ib, strict=True):
+            assert a["TimeLimit.truncated"] == b["TimeLimit.truncated"]
+            assert ("terminal_observation" in a) == ("terminal_observation" in b)
+            if "terminal_observation" in a:
+                ends += 1
+                np.testing.assert_array_equal(a["terminal_observation"], b["terminal_observation"])
+                assert (a["episode"]["r"], a["episode"]["l"]) == (b["episode"]["r"], b["episode"]["l"])
+    assert ends == 6  # every env truncated at 600 and 1200 steps
+    dummy.close()
+    batched.close()

@@ -159,3 +159,116 @@ class TowFishSB3VecEnv(VecEnv):
         if self.render_mode != "rgb_array":
             return [None for _ in range(self.num_envs)]
         return list(self.venv.render())
+
+
+class TowFish3DSB3VecEnv(VecEnv):
+    """``n_envs`` TowFish3D-v0 envs as one SB3 ``VecEnv`` over the batched :class:`TowFish3DVectorEnv`.
+
+    Gives what ``make_vec_env("TowFish3D-v0", n_envs, seed, env_kwargs, monitor_dir, vec_env_cls=DummyVecEnv)``
+    gives, step for step (observations, float32 rewards, dones, ``terminal_observation``,
+    ``TimeLimit.truncated``, ``episode``), with one compiled call per step instead of one per env. The per-step
+    info dicts hold only those keys (SB3's algorithms read no others).
+
+    :param n_envs: number of envs.
+    :param monitor: add ``info["episode"]`` at episode ends, as SB3's ``Monitor`` does.
+    :param monitor_dir: also write ``<monitor_dir>/<i>.monitor.csv`` for env i (implies monitor).
+    :param monitor_override_existing: start new CSV files (True) or append to existing ones.
+    :param env_kwargs: keywords of ``gym.make("TowFish3D-v0", ...)`` (and ``max_episode_steps``).
+    """
+
+    def __init__(
+        self,
+        n_envs: int,
+        monitor: bool = False,
+        monitor_dir: str | os.PathLike | None = None,
+        monitor_override_existing: bool = True,
+        **env_kwargs: Any,
+    ) -> None:
+        from towfish_env.envs.towfish3d_v0 import TowFish3DVectorEnv
+
+        env_kwargs.pop("autoreset_mode", None)
+        self.venv = TowFish3DVectorEnv(num_envs=n_envs, autoreset_mode=AutoresetMode.SAME_STEP, **env_kwargs)
+        super().__init__(n_envs, self.venv.single_observation_space, self.venv.single_action_space)
+        self._actions: np.ndarray | None = None
+        self.monitor = monitor or monitor_dir is not None
+        self._t_start = time.time()
+        self._ep_return = np.zeros(n_envs)
+        self._ep_length = np.zeros(n_envs, dtype=np.int64)
+        self._writers: list[ResultsWriter] = []
+        if monitor_dir is not None:
+            os.makedirs(monitor_dir, exist_ok=True)
+            header = {"t_start": self._t_start, "env_id": "TowFish3D-v0"}
+            self._writers = [
+                ResultsWriter(
+                    os.path.join(monitor_dir, str(i)), header=header, override_existing=monitor_override_existing
+                )
+                for i in range(n_envs)
+            ]
+
+    def reset(self) -> np.ndarray:
+        """Reset every env with the seeds of :meth:`seed` (None: continue its generator) and one options dict."""
+        options = self._options
+        if any(o != options[0] for o in options):
+            raise NotImplementedError("TowFish3DSB3VecEnv resets all envs with one options dict")
+        obs, _ = self.venv.reset(seed=list(self._seeds), options=dict(options[0]) or None)
+        self.reset_infos = [{} for _ in range(self.num_envs)]
+        self._ep_return[:] = 0.0
+        self._ep_length[:] = 0
+        self._reset_seeds()
+        self._reset_options()
+        return obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = actions
+
+    def step_wait(self) -> VecEnvStepReturn:
+        obs, rewards, terminated, truncated, info = self.venv.step(np.asarray(self._actions).reshape(self.num_envs, -1))
+        dones = terminated | truncated
+        limit = (truncated & ~terminated).tolist()  # DummyVecEnv sets TimeLimit.truncated on every step
+        infos: list[dict[str, Any]] = [{"TimeLimit.truncated": t} for t in limit]
+        if self.monitor:
+            self._ep_return += rewards
+            self._ep_length += 1
+        for i in np.flatnonzero(dones):
+            infos[i]["terminal_observation"] = info["final_obs"][i]
+            if self.monitor:
+                episode = {
+                    "r": round(float(self._ep_return[i]), 6),
+                    "l": int(self._ep_length[i]),
+                    "t": round(time.time() - self._t_start, 6),
+                }
+                infos[i]["episode"] = episode
+                if self._writers:
+                    self._writers[i].write_row(episode)
+                self._ep_return[i] = 0.0
+                self._ep_length[i] = 0
+        return obs, rewards.astype(np.float32), dones, infos
+
+    def close(self) -> None:
+        for writer in self._writers:
+            writer.close()
+        self._writers = []
+        self.venv.close()
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        """An attribute of the (identical) envs, read from the batched env's single-env template."""
+        target = self.venv.template if hasattr(self.venv.template, attr_name) else self.venv
+        value = getattr(target, attr_name)
+        return [value for _ in self._get_indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        raise NotImplementedError(
+            f"set_attr({attr_name!r}) is not supported: the batched env shares one configuration; "
+            "build a new TowFish3DSB3VecEnv with the changed keyword instead"
+        )
+
+    def env_method(self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any):
+        raise NotImplementedError(
+            f"env_method({method_name!r}) is not supported by the batched env; use DummyVecEnv for per-env calls"
+        )
+
+    def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
+        return [False for _ in self._get_indices(indices)]
+
+    def get_images(self) -> Sequence[np.ndarray | None]:
+        return [None for _ in range(self.num_envs)]

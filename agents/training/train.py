@@ -91,6 +91,19 @@ def make_train_env(cfg: TrainConfig, seed: int, monitor_dir: str | None = None, 
         )
         venv.seed(seed)
         return wrap_residual(venv, cfg.residual, cfg.env_kwargs())  # TowFish-v0: the nominal env itself
+    if cfg.env_id == "TowFish3D-v0" and cfg.n_envs > 1:  # batched: the same steps as DummyVecEnv below
+        from towfish_agents.common.vec_env import TowFish3DSB3VecEnv
+
+        venv = TowFish3DSB3VecEnv(
+            cfg.n_envs,
+            monitor=True,
+            monitor_dir=monitor_dir,
+            monitor_override_existing=not append_monitor,
+            **cfg.train_env_kwargs(),
+        )
+        venv.seed(seed)
+        nominal_id, nominal_kwargs = cfg.nominal_env()
+        return wrap_residual(venv, cfg.residual, nominal_kwargs, nominal_id)
     # DummyVecEnv: the env step is a few microseconds of compiled code, far below the cost of
     # inter-process communication, and the machine has only 2 cores.
     # Any other env (a seeded sea, coefficients drawn per episode, ...): single envs, each seeded.
