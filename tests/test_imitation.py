@@ -205,3 +205,102 @@ def test_residual_pretraining_clones_an_expert_unlike_its_base(tmp_path):
     gap_base = np.sqrt(np.mean((a_base - a_expert)[reach] ** 2))
     gap_net = np.sqrt(np.mean((net.predict(obs)[0] - a_expert)[reach] ** 2))
     assert gap_net < 0.35 * gap_base, (gap_net, gap_base)
+
+
+def test_label_set_pairs_consecutive_steps_of_one_trajectory_only():
+    from towfish_agents.training.imitation import LabelSet
+
+    data = LabelSet()
+    data.add(np.zeros((3, 9)), np.zeros((3, 2)))  # steps 0, 1, 2
+    data.add(np.zeros((4, 9)), np.zeros((4, 2)), step=np.array([0, 1, 3, 4]))  # step 2 excluded (expert failed)
+    np.testing.assert_array_equal(data.next_row(), [1, 2, -1, 4, -1, 6, -1])
+
+
+def test_speed_weights_follow_the_speed_in_the_observation():
+    from towfish_agents.training.imitation import speed_weights
+
+    obs = np.zeros((3, 9), dtype=np.float32)
+    obs[:, 8] = [-1.0, 0.0, 1.0]  # 0.5, 1.75, 3 m/s
+    w = speed_weights(obs, 2.0)
+    expected = np.array([0.5, 1.75, 3.0]) ** 2
+    np.testing.assert_allclose(w, expected / expected.mean(), rtol=1e-6)
+    np.testing.assert_allclose(speed_weights(obs, 0.0), 1.0)
+
+
+def test_saved_labels_join_a_later_pretraining_and_other_experts_are_refused(tmp_path):
+    """labels.npz of one pretraining is read back by labels_from (every row, the trajectories kept);
+    labels of another expert or env settings are refused with the file named."""
+    from stable_baselines3 import PPO
+
+    from towfish_agents.training.imitation import LABELS_FILE, LabelSet
+    from towfish_agents.training.train import make_train_env, normalize_env
+
+    pre = {"expert": "lqr", "demo_episodes": 2, "method": "bc", "episode_steps": 40, "epochs": 2, "loss": "mse"}
+    cfg = parse_config({**BASE, "pretrain": pre})
+    venv = normalize_env(make_train_env(cfg, seed=0), cfg)
+    model = PPO("MlpPolicy", venv, seed=0, device="cpu", policy_kwargs={"net_arch": [8], "ortho_init": False})
+    first = tmp_path / "first"
+    pretrain(model, venv, cfg, first, log=lambda *_: None)
+    saved = first / "pretrained" / LABELS_FILE
+    with np.load(saved) as z:
+        assert z["observations"].shape == (80, 9) and z["actions"].shape == (80, 2)
+        assert set(z["trajectory"].tolist()) == {0, 1}
+
+    later = parse_config({**BASE, "pretrain": {**pre, "labels_from": [str(saved)], "seed_start": 6000}})
+    report = pretrain(model, venv, later, tmp_path / "second", log=lambda *_: None)
+    assert report["labels_from"] == {str(saved): 80}
+    with np.load(tmp_path / "second" / "pretrained" / LABELS_FILE) as z:
+        assert z["observations"].shape[0] == 160 and len(set(z["trajectory"].tolist())) == 4
+
+    data = LabelSet()
+    with pytest.raises(ConfigError, match="labels_from: .*labels.npz holds labels of lqr:both"):
+        data.load(saved, "mpc:both", cfg.env_kwargs())
+    with pytest.raises(ConfigError, match="labels_from"):
+        data.load(saved, "lqr:both", {**cfg.env_kwargs(), "kick_rate": 0.5})
+    assert data.n_traj == 0  # a refused file adds nothing
+
+
+def test_the_smoothness_term_reduces_step_to_step_chatter():
+    """A short fit (30 epochs) on an LQR episode: with smooth_weight the network's changes along the
+    trajectory follow the expert's more closely than without (measured 3.4x closer), and the defaults
+    of the new arguments leave the plain fit unchanged, bit for bit."""
+    from stable_baselines3 import PPO
+
+    from towfish_agents.training.experts import run_expert_episode
+    from towfish_agents.training.imitation import LabelSet, fit_policy
+    from towfish_agents.training.train import make_train_env, normalize_env
+
+    cfg = parse_config({**BASE, "pretrain": {"expert": "lqr"}})
+    ep = run_expert_episode("lqr:both", training_scenario(cfg), 1, max_steps=150)
+    obs, expert = ep.observations[:-1], ep.actions
+    data = LabelSet()
+    data.add(obs, expert)
+
+    def fitted(**extra):
+        venv = normalize_env(make_train_env(cfg, seed=0), cfg)
+        fit_obs_statistics(venv, obs)
+        model = PPO("MlpPolicy", venv, seed=0, device="cpu", policy_kwargs={"net_arch": [64, 64], "ortho_init": False})
+        fit_policy(model, venv.normalize_obs(obs), expert, "mse", 30, 32, 1e-3, 0, **extra)
+        return NetworkPolicy(model, venv).predict(obs)[0]
+
+    def chatter(a):
+        return float(np.sqrt(np.mean((np.diff(a, axis=0) - np.diff(expert, axis=0)) ** 2)))
+
+    plain = fitted()
+    np.testing.assert_array_equal(plain, fitted(weights=None, smooth_weight=0.0))
+    smooth = fitted(next_row=data.next_row(), smooth_weight=10.0)
+    assert chatter(smooth) < 0.5 * chatter(plain), (chatter(smooth), chatter(plain))
+
+
+@pytest.mark.parametrize(
+    ("pretrain", "message"),
+    [
+        ({"speed_weight": 1.0, "loss": "nll"}, "need loss 'mse'"),
+        ({"smooth_weight": -1.0}, "pretrain.smooth_weight"),
+        ({"dagger_speed": [3.0, 2.0]}, "lo <= hi"),
+        ({"dagger_speed": [0.1, 2.0]}, "pretrain.dagger_speed"),
+    ],
+)
+def test_bad_label_weighting_is_refused_naming_the_key(pretrain, message):
+    with pytest.raises(ConfigError, match=message):
+        parse_config({**BASE, "pretrain": pretrain})

@@ -187,6 +187,8 @@ class ResidualConfig(_Strict):
         return value
 
 
+_PretrainSpeed = Annotated[Real, Field(ge=SPEED_RANGE[0], le=SPEED_RANGE[1])]
+
 PRETRAIN_SEED_END = 10_000
 """Pretraining episodes use seeds below this (the default ``eval_seed`` of model selection)."""
 
@@ -230,16 +232,39 @@ class PretrainConfig(_Strict):
     cache_dir: str | None = Field(
         default=None, description="folder of the expert's cached labels; null = <run>/expert_cache"
     )
+    labels_from: list[str] = Field(
+        default_factory=list,
+        description="labels.npz files of earlier pretrainings (<run>/pretrained/labels.npz) joining the "
+        "demonstrations; same expert and env settings (but the speed) required",
+    )
+    dagger_speed: tuple[_PretrainSpeed, _PretrainSpeed] | None = Field(
+        default=None, description="[lo, hi] m/s the DAgger episodes draw their speed from; null = the env's"
+    )
+    speed_weight: Annotated[Real, Field(ge=-4.0, le=4.0)] = Field(
+        default=0.0, description="loss weight per label ∝ (V / 1.75 m/s)^speed_weight (mse loss; 0: equal)"
+    )
+    smooth_weight: Annotated[Real, Field(ge=0.0, le=1000.0)] = Field(
+        default=0.0, description="weight of the step-to-step change error along trajectories (mse loss; 0: off)"
+    )
 
     @field_validator("variant")
     @classmethod
     def _known_variant(cls, value: str | None) -> str | None:
         return ResidualConfig._known_variant(value)
 
+    @field_validator("dagger_speed")
+    @classmethod
+    def _ordered(cls, value: tuple[float, float] | None) -> tuple[float, float] | None:
+        if value is not None and value[0] > value[1]:
+            raise ValueError(f"[lo, hi] needs lo <= hi, got {list(value)}")
+        return value
+
     @model_validator(mode="after")
     def _consistent(self) -> PretrainConfig:
         if self.variant is not None and self.expert != "lqr":
             raise ValueError(f"variant is an LQR setting; expert {self.expert!r} takes none")
+        if (self.speed_weight or self.smooth_weight) and self.loss != "mse":
+            raise ValueError("speed_weight and smooth_weight weigh the squared error: they need loss 'mse'")
         if self.scheduler is not None and self.workers != 1:
             raise ValueError(f"workers {self.workers} and scheduler are exclusive: the cluster's workers label")
         if self.method == "bc" and "dagger_iterations" in self.model_fields_set and self.dagger_iterations:

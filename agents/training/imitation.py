@@ -28,6 +28,7 @@ before any RL: ``towfish evaluate --policy <run>/pretrained@final``), ``config.y
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import time
@@ -141,13 +142,27 @@ def fit_policy(
     batch_size: int,
     learning_rate: float,
     seed: int,
+    weights: np.ndarray | None = None,
+    next_row: np.ndarray | None = None,
+    smooth_weight: float = 0.0,
 ) -> list[float]:
     """Fit the model's policy to (normalized observation, expert action) pairs; mean loss per epoch.
 
     ``loss``: "nll" (−log π(a|s), PPO's Gaussian) or "mse" (the deterministic action). Only the
     actor's parameters move (PPO's value head gets no gradient from these losses).
+
+    ``weights`` (mse only): one loss weight per row (mean 1), e.g. more weight at high speed.
+    ``smooth_weight`` λ with ``next_row`` (mse only; the row of the next step of the same
+    trajectory, −1 where there is none) adds λ · |(π(s') − π(s)) − (a*' − a*)|² over the rows that
+    have one: the network's step-to-step change is fit to the expert's, so an error that flips sign
+    from one step to the next (fin chatter) costs more than one that holds.
     """
     import torch
+
+    if (weights is not None or smooth_weight > 0.0) and (
+        loss != "mse" or not hasattr(model.policy, "evaluate_actions")
+    ):
+        raise ValueError("speed_weight and smooth_weight need loss 'mse' with PPO's policy")
 
     policy = model.policy
     sac = hasattr(policy, "actor") and not hasattr(policy, "evaluate_actions")
@@ -157,6 +172,10 @@ def fit_policy(
     optimizer = torch.optim.Adam(params, lr=learning_rate)
     obs_t = torch.as_tensor(observations, dtype=torch.float32, device=policy.device)
     act_t = torch.as_tensor(actions, dtype=torch.float32, device=policy.device)
+    w_t = None if weights is None else torch.as_tensor(weights, dtype=torch.float32, device=policy.device)
+    nxt_t = None if next_row is None else torch.as_tensor(next_row, dtype=torch.long, device=policy.device)
+    if smooth_weight > 0.0 and nxt_t is None:
+        raise ValueError("smooth_weight needs next_row (the trajectory order of the rows)")
     rng = np.random.default_rng(seed)
     policy.set_training_mode(True)
     history = []
@@ -174,9 +193,21 @@ def fit_policy(
                     policy.reset_noise(idx.numel())
                 _, log_prob, _ = policy.evaluate_actions(obs_t[idx], act_t[idx])
                 value = -log_prob.mean()
-            else:
+            elif weights is None and smooth_weight == 0.0:
                 pred = policy.get_distribution(obs_t[idx]).get_actions(deterministic=True)
                 value = torch.mean((pred - act_t[idx]) ** 2)
+            else:
+                pred = policy.get_distribution(obs_t[idx]).get_actions(deterministic=True)
+                err = torch.mean((pred - act_t[idx]) ** 2, dim=1)
+                value = torch.mean(err if w_t is None else w_t[idx] * err)
+                if smooth_weight > 0.0:
+                    nxt = nxt_t[idx]
+                    has = nxt >= 0
+                    if bool(has.any()):
+                        j, k = idx[has], nxt[has]
+                        pred_next = policy.get_distribution(obs_t[k]).get_actions(deterministic=True)
+                        step_err = (pred_next - pred[has]) - (act_t[k] - act_t[j])
+                        value = value + smooth_weight * torch.mean(step_err**2)
             optimizer.zero_grad()
             value.backward()
             optimizer.step()
@@ -186,10 +217,84 @@ def fit_policy(
     return history
 
 
-def _pairs(episodes: list[ExpertEpisode]) -> tuple[np.ndarray, np.ndarray]:
-    obs = np.concatenate([e.observations[:-1] for e in episodes])
-    act = np.concatenate([e.actions for e in episodes])
-    return obs, act
+LABELS_FILE = "labels.npz"
+"""The aggregated (state, expert action) pairs of a pretraining, in ``<run>/pretrained/`` (``labels_from:``)."""
+
+
+class LabelSet:
+    """Aggregated imitation data: raw observations, the expert's actions, and each row's trajectory
+    and step (so consecutive rows of one trajectory can be paired for ``smooth_weight``)."""
+
+    def __init__(self) -> None:
+        self.obs: list[np.ndarray] = []
+        self.act: list[np.ndarray] = []
+        self.traj: list[np.ndarray] = []
+        self.step: list[np.ndarray] = []
+        self.n_traj = 0
+
+    def add(self, obs: np.ndarray, act: np.ndarray, step: np.ndarray | None = None) -> None:
+        """One trajectory's rows (``step``: their step numbers; default 0, 1, ...)."""
+        n = int(obs.shape[0])
+        self.obs.append(np.asarray(obs, dtype=np.float32))
+        self.act.append(np.asarray(act, dtype=np.float32))
+        self.traj.append(np.full(n, self.n_traj, dtype=np.int64))
+        self.step.append(np.arange(n, dtype=np.int64) if step is None else np.asarray(step, dtype=np.int64))
+        self.n_traj += 1
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        return (
+            np.concatenate(self.obs),
+            np.concatenate(self.act),
+            np.concatenate(self.traj),
+            np.concatenate(self.step),
+        )
+
+    def next_row(self) -> np.ndarray:
+        """Index of the row of the next step of the same trajectory, −1 where there is none."""
+        _, _, traj, step = self.arrays()
+        nxt = np.full(traj.shape[0], -1, dtype=np.int64)
+        follows = (traj[1:] == traj[:-1]) & (step[1:] == step[:-1] + 1)
+        nxt[:-1][follows] = np.arange(1, traj.shape[0])[follows]
+        return nxt
+
+    def save(self, path: Path, expert: str, env: dict[str, Any]) -> None:
+        from towfish_agents.training.experts import write_atomic_npz
+
+        obs, act, traj, step = self.arrays()
+        meta = json.dumps({"expert": expert, "env": _label_env(env)}, sort_keys=True)
+        write_atomic_npz(path, observations=obs, actions=act, trajectory=traj, step=step, meta=np.array(meta))
+
+    def load(self, path: Path, expert: str, env: dict[str, Any]) -> int:
+        """Add the trajectories of a saved ``labels.npz``; refused (one line) if its expert or env differ."""
+        with np.load(path) as z:
+            meta = json.loads(str(z["meta"]))
+            if meta["expert"] != expert or meta["env"] != _label_env(env):
+                raise ConfigError(
+                    f"pretrain.labels_from: {path} holds labels of {meta['expert']} on {meta['env']}; "
+                    f"this run's expert is {expert} on {_label_env(env)}"
+                )
+            obs, act, traj, step = z["observations"], z["actions"], z["trajectory"], z["step"]
+        for t in np.unique(traj):
+            rows = traj == t
+            self.add(obs[rows], act[rows], step[rows])
+        return int(obs.shape[0])
+
+
+def _label_env(env: dict[str, Any]) -> dict[str, Any]:
+    """What an expert's label depends on besides the state: the env's settings without the speed
+    (the speed is in the observation)."""
+    return json.loads(json.dumps({k: v for k, v in env.items() if k != "speed"}, sort_keys=True, default=str))
+
+
+def speed_weights(observations: np.ndarray, power: float) -> np.ndarray:
+    """Loss weights ∝ (V / V_mid)^power, mean 1, from the speed in the observation (index 8:
+    (V − V_mid) / V_half over the speed range)."""
+    from towfish_env.physics.parameters import SPEED_RANGE
+
+    lo, hi = SPEED_RANGE
+    speed = 0.5 * (lo + hi) + 0.5 * (hi - lo) * np.asarray(observations, dtype=np.float64)[:, 8]
+    w = (np.clip(speed, lo, hi) / (0.5 * (lo + hi))) ** float(power)
+    return (w / w.mean()).astype(np.float32)
 
 
 def pretrain(model: Any, venv: Any, cfg: TrainConfig, run_dir: Path, log: Any = print) -> dict[str, Any]:
@@ -203,40 +308,63 @@ def pretrain(model: Any, venv: Any, cfg: TrainConfig, run_dir: Path, log: Any = 
     p: PretrainConfig = cfg.pretrain
     spec = p.expert_spec(cfg.env.actuators)
     scenario = training_scenario(cfg)
+    rollout_scenario = (
+        scenario if p.dagger_speed is None else dataclasses.replace(scenario, speed=tuple(p.dagger_speed))
+    )
     cache = Path(p.cache_dir) if p.cache_dir is not None else run_dir / "expert_cache"
     loss = p.loss if p.loss != "auto" else ("nll" if cfg.algo == "ppo" else "mse")
     vec_normalize = venv if isinstance(venv, VecNormalize) and venv.norm_obs else None
+    out = run_dir / PRETRAINED_DIR
+    env_settings = cfg.env_kwargs()
     t0 = time.perf_counter()
     report: dict[str, Any] = {"expert": spec, "method": p.method, "loss": loss, "rounds": []}
 
+    data = LabelSet()
+    prior = {str(path): data.load(Path(path), spec, env_settings) for path in p.labels_from}
     seeds = list(range(p.seed_start, p.seed_start + p.demo_episodes))
     demos = expert_episodes(spec, [(scenario, s) for s in seeds], p.workers, cache, p.episode_steps, p.scheduler)
     failed = [{"seed": e.seed, "error": e.error} for e in demos if e.error is not None]
     demos = [e for e in demos if e.error is None]
     if not demos:
         raise ConfigError(f"pretrain: the expert {spec} failed on all {len(seeds)} demonstration episodes")
-    obs, act = _pairs(demos)
+    for e in demos:
+        data.add(e.observations[:-1], e.actions)
     if vec_normalize is not None:
         fit_obs_statistics(vec_normalize, np.concatenate([e.observations for e in demos]))
     norm = vec_normalize.normalize_obs if vec_normalize is not None else (lambda x: x)
     base = None
     if cfg.residual is not None:
-        base = base_controller(cfg.env_kwargs(), cfg.residual.controller, cfg.residual.variant)
+        base = base_controller(env_settings, cfg.residual.controller, cfg.residual.variant)
         report["residual_scale"] = float(cfg.residual.scale)
 
     def targets(o: np.ndarray, a: np.ndarray) -> np.ndarray:
         return a if base is None else residual_targets(base, o, a, float(cfg.residual.scale))
 
-    history = fit_policy(model, norm(obs), targets(obs, act), loss, p.epochs, p.batch_size, p.learning_rate, cfg.seed)
+    def fit(seed: int) -> tuple[list[float], int]:
+        obs, act, _, _ = data.arrays()
+        extra: dict[str, Any] = {}
+        if p.speed_weight:
+            extra["weights"] = speed_weights(obs, p.speed_weight)
+        if p.smooth_weight:
+            extra.update(next_row=data.next_row(), smooth_weight=float(p.smooth_weight))
+        history = fit_policy(
+            model, norm(obs), targets(obs, act), loss, p.epochs, p.batch_size, p.learning_rate, seed, **extra
+        )
+        data.save(out / LABELS_FILE, spec, env_settings)
+        return history, int(obs.shape[0])
+
+    out.mkdir(parents=True, exist_ok=True)
+    history, n_labels = fit(cfg.seed)
     report.update(
+        labels_from=prior,
         demo_episodes=len(demos),
         demo_excluded=len(failed),
         demo_failures=failed,
-        demo_labels=int(obs.shape[0]),
+        demo_labels=int(sum(e.actions.shape[0] for e in demos)),
         expert_J_mean=float(np.mean([e.cost for e in demos])),
         bc_loss=history,
     )
-    log(f"pretrain: BC on {obs.shape[0]} labels of {spec} ({len(failed)} episodes excluded), loss {history[-1]:.4f}")
+    log(f"pretrain: BC on {n_labels} labels of {spec} ({len(failed)} episodes excluded), loss {history[-1]:.4f}")
 
     rounds = p.dagger_iterations if p.method == "dagger" else 0
     rng = np.random.default_rng(cfg.seed)
@@ -247,32 +375,28 @@ def pretrain(model: Any, venv: Any, cfg: TrainConfig, run_dir: Path, log: Any = 
         seeds = list(range(next_seed, next_seed + p.dagger_episodes))
         next_seed += p.dagger_episodes
         by_expert = [s for s in seeds if rng.random() < beta]
-        mine = [run_network_episode(network, scenario, s, p.episode_steps) for s in seeds if s not in by_expert]
-        labels = expert_labels(spec, [(scenario, e.observations[:-1]) for e in mine], p.workers, cache, p.scheduler)
-        new_obs, new_act, excluded = [], [], 0
+        mine = [run_network_episode(network, rollout_scenario, s, p.episode_steps) for s in seeds if s not in by_expert]
+        labels = expert_labels(
+            spec, [(rollout_scenario, e.observations[:-1]) for e in mine], p.workers, cache, p.scheduler
+        )
+        excluded = 0
         for e, (a, bad) in zip(mine, labels, strict=True):
-            new_obs.append(e.observations[:-1][~bad])
-            new_act.append(a[~bad])
+            data.add(e.observations[:-1][~bad], a[~bad], np.flatnonzero(~bad))
             excluded += int(bad.sum())
         expert_eps = expert_episodes(
-            spec, [(scenario, s) for s in by_expert], p.workers, cache, p.episode_steps, p.scheduler
+            spec, [(rollout_scenario, s) for s in by_expert], p.workers, cache, p.episode_steps, p.scheduler
         )
         for e in expert_eps:
             if e.error is None:
-                new_obs.append(e.observations[:-1])
-                new_act.append(e.actions)
-        obs = np.concatenate([obs, *new_obs])
-        act = np.concatenate([act, *new_act])
-        history = fit_policy(
-            model, norm(obs), targets(obs, act), loss, p.epochs, p.batch_size, p.learning_rate, cfg.seed + r + 1
-        )
+                data.add(e.observations[:-1], e.actions)
+        history, n_labels = fit(cfg.seed + r + 1)
         row = {
             "round": r + 1,
             "beta": beta,
             "network_episodes": len(mine),
             "expert_episodes": len(by_expert),
             "expert_episodes_excluded": sum(e.error is not None for e in expert_eps),
-            "labels_total": int(obs.shape[0]),
+            "labels_total": n_labels,
             "states_excluded": excluded,
             "network_J_mean": float(np.mean([e.cost for e in mine])) if mine else math.nan,
             "loss": history[-1],
@@ -283,8 +407,6 @@ def pretrain(model: Any, venv: Any, cfg: TrainConfig, run_dir: Path, log: Any = 
             f"{excluded} states excluded, network J {row['network_J_mean']:.3f}, loss {history[-1]:.4f}"
         )
     report["wall_time_s"] = time.perf_counter() - t0
-    out = run_dir / PRETRAINED_DIR
-    out.mkdir(parents=True, exist_ok=True)
     write_text_atomic(out / "config.yaml", yaml.safe_dump(cfg.to_yaml_dict(), sort_keys=False))
     save_model_and_stats(model, out / "final_model.zip", out / "vecnormalize.pkl")
     write_text_atomic(out / "pretrain.json", json.dumps(report, indent=1, default=float) + "\n")
@@ -292,12 +414,15 @@ def pretrain(model: Any, venv: Any, cfg: TrainConfig, run_dir: Path, log: Any = 
 
 
 __all__ = [
+    "LABELS_FILE",
     "PRETRAINED_DIR",
+    "LabelSet",
     "NetworkPolicy",
     "fit_obs_statistics",
     "fit_policy",
     "pretrain",
     "residual_targets",
     "run_network_episode",
+    "speed_weights",
     "training_scenario",
 ]
