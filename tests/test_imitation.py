@@ -251,9 +251,14 @@ def test_saved_labels_join_a_later_pretraining_and_other_experts_are_refused(tmp
     assert report["labels_from"] == {str(saved): 80}
     with np.load(tmp_path / "second" / "pretrained" / LABELS_FILE) as z:
         assert z["observations"].shape[0] == 160 and len(set(z["trajectory"].tolist())) == 4
+    same = parse_config({**BASE, "pretrain": {**pre, "labels_from": [str(saved)]}})  # the same demonstrations
+    report = pretrain(model, venv, same, tmp_path / "third", log=lambda *_: None)
+    assert report["demo_episodes_already_in_labels_from"] == 2
+    with np.load(tmp_path / "third" / "pretrained" / LABELS_FILE) as z:
+        assert z["observations"].shape[0] == 80  # not counted twice
 
     data = LabelSet()
-    with pytest.raises(ConfigError, match="labels_from: .*labels.npz holds labels of lqr:both"):
+    with pytest.raises(ConfigError, match=r"labels_from: .*labels\.npz holds labels of lqr:both"):
         data.load(saved, "mpc:both", cfg.env_kwargs())
     with pytest.raises(ConfigError, match="labels_from"):
         data.load(saved, "lqr:both", {**cfg.env_kwargs(), "kick_rate": 0.5})
@@ -304,3 +309,25 @@ def test_the_smoothness_term_reduces_step_to_step_chatter():
 def test_bad_label_weighting_is_refused_naming_the_key(pretrain, message):
     with pytest.raises(ConfigError, match=message):
         parse_config({**BASE, "pretrain": pretrain})
+
+
+def test_dagger_starts_alternate_depth_offsets_and_pitches_within_their_bounds():
+    import math
+
+    from towfish_agents.training.imitation import dagger_start
+
+    cfg = parse_config({**BASE, "pretrain": {"expert": "lqr", "dagger_initial": {"depth_m": 1.0, "pitch_deg": 20.0}}})
+    sc = training_scenario(cfg)
+    states = [dagger_start(sc, 5000 + k, k, 1.0, 20.0).reset_options["state"] for k in range(40)]
+    depth = np.array([s[0] for s in states[0::2]])
+    pitch = np.degrees([s[1] for s in states[1::2]])
+    assert all(s[1] == 0.0 for s in states[0::2]) and all(s[0] == 0.0 for s in states[1::2])
+    assert np.all(np.abs(depth) <= 1.0) and depth.min() < -0.5 and depth.max() > 0.5
+    assert np.all(np.abs(pitch) <= 20.0) and pitch.min() < -10 and pitch.max() > 10
+    assert states[3] == dagger_start(sc, 5003, 3, 1.0, 20.0).reset_options["state"]  # from the seed alone
+    env = sc.make_env("both")
+    obs, _ = env.reset(seed=5001, options=dagger_start(sc, 5001, 1, 1.0, 20.0).reset_options)
+    assert math.isclose(obs[1], states[1][1], rel_tol=1e-6) and obs[0] == 0.0
+    env.close()
+    with pytest.raises(ConfigError, match=r"pretrain\.dagger_initial\.pitch_deg"):
+        parse_config({**BASE, "pretrain": {"dagger_initial": {"pitch_deg": 90.0}}})

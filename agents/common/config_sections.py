@@ -189,6 +189,17 @@ class ResidualConfig(_Strict):
 
 _PretrainSpeed = Annotated[Real, Field(ge=SPEED_RANGE[0], le=SPEED_RANGE[1])]
 
+
+class DaggerInitialConfig(_Strict):
+    """``pretrain.dagger_initial``: where DAgger episodes start. Episode k (seed s) starts level at a depth
+    offset b3 ~ U(−depth_m, depth_m) for even k, at pitch θ ~ U(−pitch_deg, pitch_deg) on depth for odd
+    k, at rest (drawn from the seed), so the network is labelled on the recoveries an evaluation grid
+    asks of it, not only on the env's initial pitch."""
+
+    depth_m: Annotated[Real, Field(ge=0.0, le=5.0)] = 1.0
+    pitch_deg: Annotated[Real, Field(ge=0.0, le=45.0)] = 20.0
+
+
 PRETRAIN_SEED_END = 10_000
 """Pretraining episodes use seeds below this (the default ``eval_seed`` of model selection)."""
 
@@ -239,6 +250,11 @@ class PretrainConfig(_Strict):
     )
     dagger_speed: tuple[_PretrainSpeed, _PretrainSpeed] | None = Field(
         default=None, description="[lo, hi] m/s the DAgger episodes draw their speed from; null = the env's"
+    )
+    dagger_initial: DaggerInitialConfig | None = Field(
+        default=None,
+        description="initial states of the DAgger episodes: alternately a depth offset and a pitch drawn "
+        "uniformly within these bounds; null = the env's reset",
     )
     speed_weight: Annotated[Real, Field(ge=-4.0, le=4.0)] = Field(
         default=0.0, description="loss weight per label ∝ (V / 1.75 m/s)^speed_weight (mse loss; 0: equal)"

@@ -117,6 +117,19 @@ def run_network_episode(policy: NetworkPolicy, scenario: Scenario, seed: int, ma
     )
 
 
+def dagger_start(scenario: Scenario, seed: int, k: int, depth_m: float, pitch_deg: float) -> Scenario:
+    """``scenario`` reset to a drawn initial state (``pretrain.dagger_initial``): for even ``k`` a depth
+    offset b3 ~ U(−depth_m, depth_m), level; for odd ``k`` a pitch θ ~ U(−pitch_deg, pitch_deg) on
+    depth; at rest otherwise. Drawn from ``seed`` alone, so the same seed starts the same episode."""
+    u = float(np.random.default_rng([int(seed), 7]).uniform(-1.0, 1.0))
+    state = [0.0] * 7
+    if k % 2 == 0:
+        state[0] = u * float(depth_m)
+    else:
+        state[1] = math.radians(u * float(pitch_deg))
+    return dataclasses.replace(scenario, reset_options={**scenario.reset_options, "state": state})
+
+
 def fit_obs_statistics(vec_normalize: Any, observations: np.ndarray, reach: float = 0.5) -> None:
     """Set VecNormalize's observation mean, variance and count from the demonstration states.
 
@@ -231,15 +244,25 @@ class LabelSet:
         self.traj: list[np.ndarray] = []
         self.step: list[np.ndarray] = []
         self.n_traj = 0
+        self._keys: set[str] = set()
 
-    def add(self, obs: np.ndarray, act: np.ndarray, step: np.ndarray | None = None) -> None:
-        """One trajectory's rows (``step``: their step numbers; default 0, 1, ...)."""
+    def add(self, obs: np.ndarray, act: np.ndarray, step: np.ndarray | None = None) -> bool:
+        """One trajectory's rows (``step``: their step numbers; default 0, 1, ...). A trajectory
+        already held (the same states and actions, e.g. a demonstration that ``labels_from`` brought
+        in too) is not added twice: returns False."""
+        from towfish_agents.training.experts import cache_key
+
+        key = cache_key(np.asarray(obs, dtype=np.float32), np.asarray(act, dtype=np.float32))
+        if key in self._keys:
+            return False
+        self._keys.add(key)
         n = int(obs.shape[0])
         self.obs.append(np.asarray(obs, dtype=np.float32))
         self.act.append(np.asarray(act, dtype=np.float32))
         self.traj.append(np.full(n, self.n_traj, dtype=np.int64))
         self.step.append(np.arange(n, dtype=np.int64) if step is None else np.asarray(step, dtype=np.int64))
         self.n_traj += 1
+        return True
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         return (
@@ -327,8 +350,7 @@ def pretrain(model: Any, venv: Any, cfg: TrainConfig, run_dir: Path, log: Any = 
     demos = [e for e in demos if e.error is None]
     if not demos:
         raise ConfigError(f"pretrain: the expert {spec} failed on all {len(seeds)} demonstration episodes")
-    for e in demos:
-        data.add(e.observations[:-1], e.actions)
+    demo_repeats = sum(not data.add(e.observations[:-1], e.actions) for e in demos)
     if vec_normalize is not None:
         fit_obs_statistics(vec_normalize, np.concatenate([e.observations for e in demos]))
     norm = vec_normalize.normalize_obs if vec_normalize is not None else (lambda x: x)
@@ -357,6 +379,7 @@ def pretrain(model: Any, venv: Any, cfg: TrainConfig, run_dir: Path, log: Any = 
     history, n_labels = fit(cfg.seed)
     report.update(
         labels_from=prior,
+        demo_episodes_already_in_labels_from=demo_repeats,
         demo_episodes=len(demos),
         demo_excluded=len(failed),
         demo_failures=failed,
@@ -375,16 +398,24 @@ def pretrain(model: Any, venv: Any, cfg: TrainConfig, run_dir: Path, log: Any = 
         seeds = list(range(next_seed, next_seed + p.dagger_episodes))
         next_seed += p.dagger_episodes
         by_expert = [s for s in seeds if rng.random() < beta]
-        mine = [run_network_episode(network, rollout_scenario, s, p.episode_steps) for s in seeds if s not in by_expert]
+        starts = {s: rollout_scenario for s in seeds}
+        if p.dagger_initial is not None:
+            d = p.dagger_initial
+            starts = {s: dagger_start(rollout_scenario, s, k, d.depth_m, d.pitch_deg) for k, s in enumerate(seeds)}
+        mine = [run_network_episode(network, starts[s], s, p.episode_steps) for s in seeds if s not in by_expert]
         labels = expert_labels(
-            spec, [(rollout_scenario, e.observations[:-1]) for e in mine], p.workers, cache, p.scheduler
+            spec,
+            [(starts[e.seed], e.observations[:-1]) for e in mine],
+            p.workers,
+            cache,
+            p.scheduler,
         )
         excluded = 0
         for e, (a, bad) in zip(mine, labels, strict=True):
             data.add(e.observations[:-1][~bad], a[~bad], np.flatnonzero(~bad))
             excluded += int(bad.sum())
         expert_eps = expert_episodes(
-            spec, [(rollout_scenario, s) for s in by_expert], p.workers, cache, p.episode_steps, p.scheduler
+            spec, [(starts[s], s) for s in by_expert], p.workers, cache, p.episode_steps, p.scheduler
         )
         for e in expert_eps:
             if e.error is None:
@@ -418,6 +449,7 @@ __all__ = [
     "PRETRAINED_DIR",
     "LabelSet",
     "NetworkPolicy",
+    "dagger_start",
     "fit_obs_statistics",
     "fit_policy",
     "pretrain",
