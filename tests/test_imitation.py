@@ -331,3 +331,10 @@ def test_dagger_starts_alternate_depth_offsets_and_pitches_within_their_bounds()
     env.close()
     with pytest.raises(ConfigError, match=r"pretrain\.dagger_initial\.pitch_deg"):
         parse_config({**BASE, "pretrain": {"dagger_initial": {"pitch_deg": 90.0}}})
+
+
+def test_dagger_seed_start_moves_the_dagger_episodes_and_is_bounded():
+    pre = {"expert": "lqr", "dagger_seed_start": 9000, "dagger_iterations": 2, "dagger_episodes": 4}
+    assert parse_config({**BASE, "pretrain": pre}).pretrain.dagger_seed_start == 9000
+    with pytest.raises(ConfigError, match="dagger_seed_start"):
+        parse_config({**BASE, "pretrain": {**pre, "dagger_seed_start": 9999}})

@@ -251,6 +251,9 @@ class PretrainConfig(_Strict):
     dagger_speed: tuple[_PretrainSpeed, _PretrainSpeed] | None = Field(
         default=None, description="[lo, hi] m/s the DAgger episodes draw their speed from; null = the env's"
     )
+    dagger_seed_start: Annotated[Count, Field(ge=0, lt=PRETRAIN_SEED_END)] | None = Field(
+        default=None, description="first seed of the DAgger episodes; null = seed_start + demo_episodes"
+    )
     dagger_initial: DaggerInitialConfig | None = Field(
         default=None,
         description="initial states of the DAgger episodes: alternately a depth offset and a pitch drawn "
@@ -291,6 +294,13 @@ class PretrainConfig(_Strict):
             raise ValueError(
                 f"seed_start + demo_episodes + dagger_iterations * dagger_episodes = {end} must be <= "
                 f"{PRETRAIN_SEED_END} (model selection and evaluation seeds start there)"
+            )
+        if self.dagger_seed_start is not None and self.dagger_seed_start + rounds * self.dagger_episodes > (
+            PRETRAIN_SEED_END
+        ):
+            raise ValueError(
+                f"dagger_seed_start + dagger_iterations * dagger_episodes must be <= {PRETRAIN_SEED_END} "
+                "(model selection and evaluation seeds start there)"
             )
         return self
 

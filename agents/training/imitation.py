@@ -392,7 +392,7 @@ def pretrain(model: Any, venv: Any, cfg: TrainConfig, run_dir: Path, log: Any = 
     rounds = p.dagger_iterations if p.method == "dagger" else 0
     rng = np.random.default_rng(cfg.seed)
     network = NetworkPolicy(model, vec_normalize, base, 1.0 if base is None else float(cfg.residual.scale))
-    next_seed = p.seed_start + p.demo_episodes
+    next_seed = p.seed_start + p.demo_episodes if p.dagger_seed_start is None else p.dagger_seed_start
     for r in range(rounds):
         beta = p.beta * p.beta_decay**r
         seeds = list(range(next_seed, next_seed + p.dagger_episodes))
