@@ -338,3 +338,32 @@ def test_dagger_seed_start_moves_the_dagger_episodes_and_is_bounded():
     assert parse_config({**BASE, "pretrain": pre}).pretrain.dagger_seed_start == 9000
     with pytest.raises(ConfigError, match="dagger_seed_start"):
         parse_config({**BASE, "pretrain": {**pre, "dagger_seed_start": 9999}})
+
+
+def test_dagger_rounds_run_at_dagger_speed_from_dagger_starts_and_seeds(tmp_path):
+    """The DAgger episodes of a pretraining (in its labels.npz after the demonstrations) run at the
+    dagger_speed range and start where dagger_start puts seeds dagger_seed_start, ... ."""
+    from stable_baselines3 import PPO
+
+    from towfish_agents.training.imitation import LABELS_FILE, dagger_start
+    from towfish_agents.training.train import make_train_env, normalize_env
+
+    pre = {"expert": "lqr", "demo_episodes": 1, "dagger_iterations": 1, "dagger_episodes": 2, "beta": 0.0}
+    pre.update(episode_steps=20, epochs=1, loss="mse", dagger_speed=[0.5, 0.5], dagger_seed_start=9000)
+    pre["dagger_initial"] = {"depth_m": 0.8, "pitch_deg": 12.0}
+    cfg = parse_config({**BASE, "pretrain": pre})  # the env runs at 3 m/s
+    venv = normalize_env(make_train_env(cfg, seed=0), cfg)
+    model = PPO("MlpPolicy", venv, seed=0, device="cpu", policy_kwargs={"net_arch": [8], "ortho_init": False})
+    pretrain(model, venv, cfg, tmp_path, log=lambda *_: None)
+    with np.load(tmp_path / "pretrained" / LABELS_FILE) as z:
+        obs, traj, step = z["observations"], z["trajectory"], z["step"]
+    np.testing.assert_allclose(obs[traj == 0, 8], 1.0)  # the demonstration: the env's 3 m/s
+    from towfish_env.physics.parameters import TowFishParams
+
+    sc = training_scenario(cfg)
+    for k in (0, 1):
+        first = obs[(traj == k + 1) & (step == 0)]
+        assert first.shape[0] == 1 and np.isclose(first[0, 8], -1.0)  # 0.5 m/s
+        depth, pitch = dagger_start(sc, 9000 + k, k, 0.8, 12.0).reset_options["state"][:2]
+        assert (depth != 0.0) == (k == 0) and (pitch != 0.0) == (k == 1)
+        np.testing.assert_allclose(first[0, :2], [depth / TowFishParams().length, pitch], rtol=1e-5, atol=1e-7)
