@@ -192,3 +192,58 @@ def test_evaluate_same_with_workers_and_resumes_from_its_stream(tmp_path, monkey
     resumed = evaluation.evaluate(["lqr", "passive"], [3.0], stream=stream, **kw)
     assert len(ran) == 1  # only the missing one ran again
     assert canon(resumed.episodes) == canon(serial.episodes)
+
+
+SLEEPER = """
+import os, sys, time
+from pathlib import Path
+
+def sleep_task(folder):
+    Path(folder, f"{os.getpid()}.pid").write_text("")
+    time.sleep(120)
+    return 0
+"""
+
+RUN_SLEEPERS = """
+import sys
+sys.path.insert(0, {folder!r})
+import sleeper
+from towfish_agents.evaluation import sweep
+
+if __name__ == "__main__":
+    sweep.run_tasks(sleeper.sleep_task, [(i, {folder!r}) for i in range(4)], workers=2)
+"""
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    with open(f"/proc/{pid}/stat") as fh:  # a zombie has exited already
+        return fh.read().split(") ")[-1][0] != "Z"
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
+def test_a_signal_stops_the_local_workers_with_the_sweep(tmp_path, signum):
+    """SIGTERM (default action: die at once) or Ctrl-C during a local sweep stops its worker processes
+    too, instead of leaving them running their tasks as orphans."""
+    (tmp_path / "sleeper.py").write_text(SLEEPER)
+    script = tmp_path / "run.py"
+    script.write_text(RUN_SLEEPERS.format(folder=str(tmp_path)))
+    proc = subprocess.Popen([sys.executable, str(script)], stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60.0
+        while len(list(tmp_path.glob("*.pid"))) < 2 and time.monotonic() < deadline:
+            time.sleep(0.1)
+        pids = [int(p.stem) for p in tmp_path.glob("*.pid")]
+        assert len(pids) == 2, "the two workers did not start their tasks"
+        proc.send_signal(signum)
+        code = proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    expected = 143 if signum == signal.SIGTERM else -signal.SIGINT  # Python re-raises an unhandled Ctrl-C
+    assert code == expected, proc.stderr.read()[-2000:]
+    time.sleep(0.5)
+    assert [p for p in pids if _alive(p)] == []

@@ -96,28 +96,68 @@ def run_tasks(
 def _run_pool(fn, tasks, workers: int, deliver) -> None:
     ctx = multiprocessing.get_context("spawn")  # no forked copies of solver/BLAS threads
     failed: list[str] = []
-    with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+    pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+    restore = _exit_on_sigterm()
+    try:
         futures = {pool.submit(fn, payload): key for key, payload in tasks}
-        try:
-            for fut in cf.as_completed(futures):
-                key = futures[fut]
-                try:
-                    value = fut.result()
-                except cf.process.BrokenProcessPool as exc:
-                    raise SweepError(
-                        f"a local worker process died (task {key} and those still running are not done; "
-                        f"rerun to resume): {_one_line(exc)}"
-                    ) from exc
-                except Exception as exc:
-                    failed.append(f"task {key} failed: {_one_line(exc)}")
-                    continue
-                deliver(key, value)
-        except BaseException:
-            for f in futures:
-                f.cancel()
-            raise
+        for fut in cf.as_completed(futures):
+            key = futures[fut]
+            try:
+                value = fut.result()
+            except cf.process.BrokenProcessPool as exc:
+                raise SweepError(
+                    f"a local worker process died (task {key} and those still running are not done; "
+                    f"rerun to resume): {_one_line(exc)}"
+                ) from exc
+            except Exception as exc:
+                failed.append(f"task {key} failed: {_one_line(exc)}")
+                continue
+            deliver(key, value)
+    except BaseException:
+        _terminate(pool)  # Ctrl-C, SIGTERM or an error: the running tasks' results will not be kept
+        raise
+    else:
+        pool.shutdown(wait=True)
+    finally:
+        restore()
     if failed:
         raise SweepError(f"{len(failed)} of {len(tasks)} tasks failed; first: {failed[0]}")
+
+
+def _terminate(pool: cf.ProcessPoolExecutor) -> None:
+    """Stop a pool now: pending tasks cancelled, the worker processes terminated and joined (shutdown
+    alone waits for the running tasks, minutes of MPC solves, and a parent killed meanwhile leaves
+    them running as orphans)."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in processes:
+        if proc.is_alive():
+            proc.terminate()
+    for proc in processes:
+        proc.join(timeout=5.0)
+        if proc.is_alive():
+            proc.kill()
+            proc.join(timeout=5.0)
+
+
+def _exit_on_sigterm() -> Callable[[], None]:
+    """While a pool runs, SIGTERM (whose default kills this process at once, leaving the workers)
+    raises SystemExit(143) so the pool is stopped first; a handler already installed (the training's
+    checkpoint-on-signal) is kept. Returns the function that puts the previous handler back."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return lambda: None
+    previous = signal.getsignal(signal.SIGTERM)
+    if previous is not signal.SIG_DFL:
+        return lambda: None
+
+    def handler(signum, frame):
+        raise SystemExit(128 + signum)
+
+    signal.signal(signal.SIGTERM, handler)
+    return lambda: signal.signal(signal.SIGTERM, previous)
 
 
 def _run_dask(fn, tasks, scheduler: str, deliver) -> None:
