@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from towfish_agents.evaluation.specs import make_entry, resolve_policy
+from towfish_agents.evaluation.specs import resolve_policy
 from towfish_env.envs.towfish3d_v0 import TowFish3DEnv
 
 
@@ -50,8 +50,13 @@ def test_lqr3d_coupled_and_batched_predict() -> None:
 
 
 def test_lqr3d_specs_stay_out_of_the_towfish_suites_and_refuse_bad_fields() -> None:
-    with pytest.raises(ValueError, match="actuators 'lateral' not in"):
-        make_entry("lqr3d:lateral")  # the TowFish suites' entries take fins|mass|both only
+    from towfish_agents.evaluation.runner import evaluate
+    from towfish_agents.evaluation.scenarios import load_suite
+
+    with pytest.raises(ValueError, match="actuators 'lateral' are not one of TowFish-v0's"):
+        evaluate(["lqr3d:lateral"], [3.0], suite=load_suite("suite_v1"), progress=False)  # TowFish: fins, mass, both
+    with pytest.raises(ValueError, match="actuators 'both' are not one of TowFish3D-v0's"):
+        evaluate(["lqr:both"], [3.0], suite=load_suite("suite3d_v1"), progress=False)
     with pytest.raises(ValueError, match="lqr3d"):
         resolve_policy("lqr3d:fins")
     with pytest.raises(ValueError, match="coupled"):

@@ -19,7 +19,14 @@ from towfish_agents.evaluation.controllers import is_reference, runs_as
 from towfish_agents.evaluation.metrics import episode_metrics, paired_comparison, summarize
 from towfish_agents.evaluation.rollout import EpisodeBatch, run_scenario
 from towfish_agents.evaluation.scenarios import DEFAULT_SUITE, Scenario, Suite, load_suite
-from towfish_agents.evaluation.specs import Entry, learned_limits_warning, make_entry, trained_speeds
+from towfish_agents.evaluation.specs import (
+    Entry,
+    _actuator_sets_3d,
+    learned_limits_warning,
+    make_entry,
+    trained_speeds,
+)
+from towfish_env.envs.towfish_v0 import ACTUATOR_SETS
 
 
 def _canonical(value: Any) -> Any:
@@ -282,6 +289,13 @@ def evaluate(
         if trained_on is not None and (trained_on == "TowFish3D-v0") != three_d:
             where = "a TowFish3D suite (--suite suite3d_v1)" if not three_d else "a TowFish suite (e.g. suite_v1)"
             raise ValueError(f"{e.label} was trained on {trained_on}; {suite.name} runs {suite.env_id}: use {where}")
+    sets = _actuator_sets_3d() if three_d else ACTUATOR_SETS
+    for e in entries:  # a policy of the other family would only be listed as "not run" in every scenario
+        if e.actuators not in sets:
+            raise ValueError(
+                f"policy {e.spec!r}: actuators {e.actuators!r} are not one of {suite.env_id}'s {tuple(sets)} "
+                f"({suite.name}); use a {'lqr3d' if three_d else 'lqr'} spec or a suite of that env"
+            )
     if auto_reference:
         lqr = "lqr3d" if three_d else "lqr"  # the default LQR of the suite's env
         for learned in [e for e in entries if e.kind == "learned"]:
