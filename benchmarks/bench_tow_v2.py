@@ -4,8 +4,8 @@
 
 Random actions in [-1, 1], sea state 5, 0.5 and 3 m/s; every env through
 ``gym.make_vec(..., vectorization_mode="vector_entry_point")`` (the single env through ``gym.make``).
-The default integrator (``"implicit"``, 5 sub-steps) and the explicit reference (``"rk4"``, 100 sub-steps for the default rig)
-of the chain, and the single env with ``cable="moordyn"`` (MoorDyn carrying the lines). Interleaved:
+The default integrator (``"implicit"``, 5 sub-steps) and the explicit reference (``"rk4"``, 100
+sub-steps for the default rig) of the chain, and the single env with ``cable="moordyn"`` (MoorDyn carrying the lines). Interleaved:
 each round times every configuration once; best of ``--repeats`` rounds. ``--match TEXT`` times only
 the configurations whose name holds TEXT (the ratio column is then to the first of them):
 
