@@ -175,3 +175,56 @@ def test_vector_env_disabled_autoreset_needs_a_masked_reset() -> None:
     env.reset(options={"reset_mask": np.array([True, True])})
     assert np.all(env.unwrapped._steps == 0)
     env.step(action)
+
+
+def test_vector_np_random_seed_is_a_tuple_per_env_like_sync_vector_env() -> None:
+    """As TowFishVectorEnv and SyncVectorEnv: env i's seed after reset(seed=s) is s + i, a None keeps the env's own
+    generator, and seeds exist before the first reset (created on retrieval, stable, drawn from by reset())."""
+    import gymnasium as gym
+    from gymnasium.vector import SyncVectorEnv
+
+    kwargs = dict(num_envs=3, speed=1.0)
+    native = gym.make_vec("TowFish3D-v0", vectorization_mode="vector_entry_point", **kwargs)
+    sync = gym.make_vec("TowFish3D-v0", vectorization_mode="sync", **kwargs)
+    native.reset(seed=4)
+    sync.reset(seed=4)
+    assert native.np_random_seed == sync.np_random_seed == (4, 5, 6)
+    native.reset(seed=[9, None, 11])
+    assert native.np_random_seed == (9, 5, 11)
+    fresh = gym.make_vec("TowFish3D-v0", 3, vectorization_mode="vector_entry_point", speed=1.0)
+    seeds = fresh.np_random_seed
+    assert all(isinstance(s, int) for s in seeds) and len(set(seeds)) == 3 and fresh.np_random_seed == seeds
+    obs, _ = fresh.reset()
+    again, _ = gym.make_vec("TowFish3D-v0", 3, vectorization_mode="vector_entry_point", speed=1.0).reset(
+        seed=list(seeds)
+    )
+    assert np.array_equal(obs, again) and fresh.np_random_seed == seeds
+    assert isinstance(SyncVectorEnv([lambda: gym.make("TowFish3D-v0")] * 2).np_random_seed[0], int)
+
+
+@pytest.mark.parametrize(
+    "kwargs, error, match",
+    [
+        ({"num_envs": 0}, ValueError, r"num_envs=0 is outside the allowed range \[1"),
+        ({"num_envs": 2.5}, TypeError, "num_envs must be an integer"),
+        ({"max_episode_steps": 0}, ValueError, "max_episode_steps"),
+        ({"autoreset_mode": "sometimes"}, ValueError, "autoreset_mode='sometimes' is not allowed"),
+    ],
+)
+def test_vector_envs_check_their_own_arguments_in_one_place(kwargs, error, match) -> None:
+    """TowFishVectorEnv and TowFish3DVectorEnv refuse bad num_envs / max_episode_steps / autoreset_mode with the same
+    one-line error, from towfish_env.envs.check_vector_arguments."""
+    from gymnasium.vector import AutoresetMode
+
+    from towfish_env.envs import check_vector_arguments
+    from towfish_env.envs.towfish3d_v0 import TowFish3DVectorEnv
+    from towfish_env.envs.vector import TowFishVectorEnv
+
+    args = {"num_envs": 1, "max_episode_steps": 10, "autoreset_mode": "NextStep", **kwargs}
+    for make, max_envs in ((TowFishVectorEnv, 1e9), (TowFish3DVectorEnv, 1e7)):
+        with pytest.raises(error, match=match) as by_env:
+            make(**args)
+        with pytest.raises(error) as by_check:
+            check_vector_arguments(**args, max_envs=max_envs)
+        assert str(by_env.value) == str(by_check.value)
+    assert check_vector_arguments(3, None, "SameStep") == (3, None, AutoresetMode.SAME_STEP)

@@ -74,6 +74,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from towfish_env.envs import check_vector_arguments
 from towfish_env.models.towfish3d import TOWFISH3D
 from towfish_env.physics import dynamics3d
 from towfish_env.physics.dynamics3d_params import TowFish3DLimits, TowFish3DParams
@@ -96,6 +97,7 @@ class TowFish3DEnv(gym.Env):
     """See the module docstring."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+    dt = DT
 
     def __init__(
         self,
@@ -190,6 +192,15 @@ class TowFish3DEnv(gym.Env):
 
     def _current_now(self) -> float:
         return self.current if self._t >= self.current_time else 0.0
+
+    def disturbance_schedule(self, n_steps: int) -> np.ndarray:
+        """The model's known disturbances (the cross-current, m/s) over the next ``n_steps`` periods from a reset,
+        (n_steps, 1): what :meth:`step` applies, for an optimal-control problem over the episode."""
+        t, out = 0.0, np.zeros((int(n_steps), 1))
+        for k in range(int(n_steps)):
+            out[k, 0] = self.current if t >= self.current_time else 0.0
+            t += DT
+        return out
 
     # --- gymnasium API ---------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -354,14 +365,7 @@ class TowFish3DVectorEnv(VectorEnv):
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         **env_kwargs: Any,
     ) -> None:
-        check_range("num_envs", num_envs, 1, 1e7, integer=True)
-        if max_episode_steps is not None:
-            check_range("max_episode_steps", max_episode_steps, 1, 1e12, integer=True)
-        try:
-            mode = AutoresetMode(autoreset_mode)
-        except ValueError:
-            allowed = [m.value for m in AutoresetMode]
-            raise ValueError(f"autoreset_mode={autoreset_mode!r} is not allowed; choose one of {allowed}") from None
+        num_envs, max_episode_steps, mode = check_vector_arguments(num_envs, max_episode_steps, autoreset_mode, 1e7)
         if env_kwargs.get("render_mode") is not None:
             raise ValueError("render_mode is not supported by TowFish3DVectorEnv; render a single TowFish3D-v0 env")
         self.template = TowFish3DEnv(**env_kwargs)
@@ -386,17 +390,28 @@ class TowFish3DVectorEnv(VectorEnv):
         self._done = np.zeros(n, dtype=bool)
         self._ready = np.zeros(n, dtype=bool)
         self._rngs: list[np.random.Generator | None] = [None] * n
+        self._seeds = [-1] * n
 
     @property
     def states(self) -> np.ndarray:
         """Physical states x (N, 15) (copy)."""
         return self._x.copy()
 
+    @property
+    def np_random_seed(self) -> tuple[int, ...]:
+        """Seed of each env's generator, as ``SyncVectorEnv.np_random_seed``: a generator not created yet is created
+        on retrieval with a random seed (as gymnasium's ``Env.np_random_seed``), and a later ``reset(seed=None)``
+        draws from it."""
+        for e in range(self.num_envs):
+            if self._rngs[e] is None:
+                self._rngs[e], self._seeds[e] = seeding.np_random(None)
+        return tuple(self._seeds)
+
     def _reset_rows(self, rows: np.ndarray, options: dict[str, Any]) -> None:
         env = self.template
         for e in rows:
             if self._rngs[e] is None:
-                self._rngs[e], _ = seeding.np_random(None)
+                self._rngs[e], self._seeds[e] = seeding.np_random(None)
             env._np_random = self._rngs[e]
             env.reset(options=options)  # validates the options, draws the start from env e's generator
             self._x[e], self._applied[e], self._u[e] = env._x, env._applied, env._u
@@ -436,7 +451,7 @@ class TowFish3DVectorEnv(VectorEnv):
         TowFish3DEnv.reset(self.template, options=options)  # refuse bad options before any env changes
         for e in rows:
             if seeds[e] is not None:
-                self._rngs[e], _ = seeding.np_random(seeds[e])
+                self._rngs[e], self._seeds[e] = seeding.np_random(seeds[e])
         self._reset_rows(rows, options)
         self._ready[rows] = True
         return self._obs.copy(), self._infos(rows)

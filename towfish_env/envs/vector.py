@@ -23,12 +23,12 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from towfish_env import MAX_EPISODE_STEPS
-from towfish_env.envs import env_kernel
+from towfish_env.envs import check_vector_arguments, env_kernel
 from towfish_env.envs.env_contract import check_reset_options, draw_reset
 from towfish_env.envs.env_kernel import C_NONFINITE, C_REWARD, C_TERMINATED, C_VBAR, INFO_COLUMNS
 from towfish_env.envs.towfish_v0 import TowFishEnv
 from towfish_env.physics import dynamics
-from towfish_env.physics.parameters import check_flag, check_range
+from towfish_env.physics.parameters import check_flag
 
 _PARALLEL_FROM = 64  # fewer rows than this run serially even with parallel=True (launch cost)
 
@@ -70,14 +70,7 @@ class TowFishVectorEnv(VectorEnv):
         parallel: bool = False,
         **env_kwargs: Any,
     ) -> None:
-        check_range("num_envs", num_envs, 1, 1e9, integer=True)
-        if max_episode_steps is not None:
-            check_range("max_episode_steps", max_episode_steps, 1, 1e12, integer=True)
-        try:
-            mode = AutoresetMode(autoreset_mode)
-        except ValueError:
-            allowed = [m.value for m in AutoresetMode]
-            raise ValueError(f"autoreset_mode={autoreset_mode!r} is not allowed; choose one of {allowed}") from None
+        num_envs, max_episode_steps, mode = check_vector_arguments(num_envs, max_episode_steps, autoreset_mode)
         parallel = check_flag("parallel", parallel)
         # One single env validates the arguments and derives every constant: no second copy.
         try:
