@@ -11,15 +11,22 @@ import numpy as np
 from towfish_env.control.lqr_design import check_actuators, lqr_design
 from towfish_env.control.lqr_lowgain import saturation_aware_weights
 from towfish_env.models import LONGITUDINAL, Model
-from towfish_env.physics.parameters import PAPER_R, SPEED_RANGE, ActuatorLimits, TowFishParams, check_range
+from towfish_env.physics.parameters import (
+    PAPER_R,
+    SPEED_GRID,
+    SPEED_RANGE,
+    ActuatorLimits,
+    TowFishParams,
+    check_range,
+)
 
 try:
     from threadpoolctl import threadpool_limits
 except ImportError:  # only a speed-up
     threadpool_limits = None
 
-DEFAULT_SPEED_GRID = tuple(float(v) for v in np.round(np.linspace(SPEED_RANGE[0], SPEED_RANGE[1], 26), 10))
-"""Gain-schedule grid: 0.5 … 3 m/s every 0.1 m/s."""
+DEFAULT_SPEED_GRID = SPEED_GRID
+"""Gain-schedule grid: 0.5 … 3 m/s every 0.1 m/s (:data:`towfish_env.physics.parameters.SPEED_GRID`)."""
 LOWGAIN_SPEED_GRID = tuple(float(v) for v in np.round(np.linspace(SPEED_RANGE[0], SPEED_RANGE[1], 11), 10))
 """Coarser grid (every 0.25 m/s) for the lowgain design, whose penalty search costs ~0.1 s a speed."""
 

@@ -324,3 +324,136 @@ def solve_episode(
 def node_from_state(spec: ProblemSpec, x: np.ndarray, delta: float = 0.0) -> np.ndarray:
     """[x̃, δ] from a physical state (helper for callers that build their own problems)."""
     return np.append(np.asarray(x, float) * dynamics.state_scale(spec.params, spec.speed), delta)
+
+
+# --- the optimum on any model through the model interface (TowFish3D-v0) ------------------------------------------
+
+
+@dataclasses.dataclass
+class ModelRollout:
+    """An episode of a model env: nodes [x̃, δ] (N+1, n_node), env actions (N, n_act), J = −Σ r, stop hits."""
+
+    nodes: np.ndarray
+    actions: np.ndarray
+    rewards: np.ndarray
+    terminated: bool
+    stop_hits: int
+
+    @property
+    def cost(self) -> float:
+        return float(-np.sum(self.rewards))
+
+
+def model_problem(episode: Episode, n_substeps: int | None = None) -> tuple[Any, np.ndarray, np.ndarray]:
+    """(problem, node0, disturbances (N, n_dist)) of a deterministic episode of an env with a registered model
+    (:func:`towfish_env.models.model_for_env`), from the env reset as the episode does. ``n_substeps``: RK4
+    sub-steps per period of the NLP (default the env's). Refuses random kicks and state jumps (a ship turn):
+    the model's NLP has neither."""
+    from towfish_env.control.model_mpc import ModelProblem
+    from towfish_env.models import model_for_env
+
+    model = model_for_env(episode.env_id)
+    env = episode.make_env()
+    env.reset(seed=episode.seed, options=dict(episode.reset_options))
+    raw = env.unwrapped
+    for name in ("kick_rate", "ship_turn"):
+        if getattr(raw, name, 0.0):
+            env.close()
+            raise ValueError(f"episode {episode.name()}: {name}={getattr(raw, name)!r}; the optimum needs 0 here")
+    n_steps = int(env.spec.max_episode_steps)
+    problem = ModelProblem(
+        model, raw.params, raw.limits, float(raw.speed), n_steps, raw.actuators, dt=float(raw.dt),
+        n_substeps=int(raw.n_substeps if n_substeps is None else n_substeps),
+    )  # fmt: skip
+    dist = raw.disturbance_schedule(n_steps) if model.disturbances.size else np.zeros((n_steps, 0))
+    node0 = problem.node(raw._x, np.zeros(model.n_input))
+    env.close()
+    return problem, node0, dist
+
+
+def model_rollout(episode: Episode, policy=None, actions: np.ndarray | None = None) -> ModelRollout:
+    """Run the episode in its env with ``policy.predict`` or a fixed action sequence (nodes decoded by the model)."""
+    from towfish_env.control.model_mpc import ModelProblem
+    from towfish_env.models import model_for_env
+
+    model = model_for_env(episode.env_id)
+    env = episode.make_env()
+    obs, _ = env.reset(seed=episode.seed, options=dict(episode.reset_options))
+    raw = env.unwrapped
+    problem = ModelProblem(model, raw.params, raw.limits, float(raw.speed), 1, raw.actuators)
+    if hasattr(policy, "reset_episodes"):
+        policy.reset_episodes()
+
+    def node(o):
+        decoded = model.decode_obs(raw.params, raw.limits, o[None])
+        return problem.node(decoded.x[0], np.nan_to_num(decoded.applied[0]))
+
+    nodes, acts, rewards = [node(obs)], [], []
+    hits, k = 0, 0
+    terminated = truncated = False
+    while not (terminated or truncated):
+        a = np.asarray(actions[k], dtype=float) if actions is not None else policy.predict(obs, deterministic=True)[0]
+        obs, reward, terminated, truncated, info = env.step(a)
+        acts.append(np.asarray(a, dtype=float).reshape(-1))
+        rewards.append(reward)
+        hits += any(bool(v) for key, v in info.items() if key.endswith("rail_stop"))
+        nodes.append(node(obs))
+        k += 1
+    env.close()
+    return ModelRollout(np.array(nodes), np.array(acts), np.array(rewards), bool(terminated), hits)
+
+
+def solve_model_episode(
+    episode: Episode,
+    warm: dict[str, np.ndarray],
+    solver_options: dict | None = None,
+    n_substeps: int | None = None,
+    check_replay: bool = True,
+) -> OptimumResult:
+    """J* of a deterministic episode of a model env (TowFish3D-v0): the NLP of
+    :class:`~towfish_env.control.model_mpc.ModelTranscription` on the env's model, from each warm start
+    (``warm``: name -> env action sequences (N, n_act), e.g. controllers' episodes; each simulated on the NLP's
+    own periods for a dynamically consistent guess), the best feasible optimum replayed in the env: J* = −Σ r of
+    the replay (checked against the NLP's objective within :data:`REPLAY_RTOL`; no stop touched). An achieved env
+    trajectory: an upper bound on the true optimum (IPOPT's local minimum). ``n_substeps``: the NLP's RK4
+    sub-steps per period (default the env's), the replay is always the env's."""
+    from towfish_env.control.model_mpc import ModelTranscription
+
+    problem, node0, dist = model_problem(episode, n_substeps)
+    tr = ModelTranscription(problem, solver_options)
+    best, starts, total, iters, failures = None, {}, 0.0, 0, []
+    tried: list[np.ndarray] = []
+    for name, acts in warm.items():
+        acts = np.asarray(acts, dtype=float).reshape(problem.n_steps, problem.n_act)
+        if any(np.allclose(acts, other, rtol=0.0, atol=1e-6) for other in tried):
+            continue  # the same start as one solved already
+        tried.append(acts)
+        sol = tr.solve(node0, tr.pack(tr.rollout(node0, acts, dist), acts), dist)
+        total += sol.solve_time
+        iters += sol.iterations
+        if _feasible(sol):
+            starts[f"env<-{name}"] = sol.objective
+            if best is None or sol.objective < best.objective:
+                best = sol
+        else:
+            failures.append(sol)
+    if best is None:
+        worst = max(failures, key=lambda sol: max(sol.violation.values())) if failures else None
+        status = "no warm start given" if worst is None else f"IPOPT: {worst.status}, violations {worst.violation}"
+        raise InfeasibleEpisodeError(f"episode {episode.name()}: no start converged inside the limits ({status})")
+    j_star = best.objective
+    if check_replay:
+        ro = model_rollout(episode, actions=best.actions)
+        j_star = ro.cost
+        off = abs(ro.cost - best.objective) > REPLAY_RTOL * abs(best.objective) + 1e-9
+        if ro.terminated or ro.stop_hits or off:
+            raise RuntimeError(
+                f"episode {episode.name()}: replaying the optimal actions gives J={ro.cost:.6g} "
+                f"(terminated={ro.terminated}, stop hits={ro.stop_hits}) but the NLP says {best.objective:.6g}"
+            )
+    names = [problem.model.inputs.names[c] for c in problem.cols]
+    active = {f"{n} limit": float(np.mean(np.abs(best.actions[:, j]) >= 1 - 1e-4)) for j, n in enumerate(names)}
+    return OptimumResult(
+        episode=episode, j_star=j_star, j_nlp=best.objective, j_relax=None, actions=best.actions, nodes=best.nodes,
+        solve_time=total, iterations=iters, starts=starts, active=active,
+    )  # fmt: skip

@@ -160,6 +160,31 @@ class Model(abc.ABC):
         """CasADi Function ``f(x[n_state], u[n_input], speed) -> xdot`` of :meth:`rhs` (for the MPC)."""
         raise NotImplementedError(f"the {self.name} model has no symbolic (CasADi) form")
 
+    # --- what an optimal-control problem needs beyond the rhs (defaults: nothing) -------------------
+    disturbances: Layout = Layout((), ())
+    """Known exogenous inputs d of :meth:`casadi_disturbed_rhs` (e.g. a current), by name and unit."""
+
+    def casadi_disturbed_rhs(self, params: Any) -> Any:
+        """CasADi Function ``f(x, u, speed, d[n_dist]) -> xdot``: :meth:`casadi_rhs` with the known disturbances
+        :attr:`disturbances` (d = 0 gives :meth:`casadi_rhs`). Default: no disturbances."""
+        import casadi as ca
+
+        f = self.casadi_rhs(params)
+        x, u, v = ca.SX.sym("x", self.n_state), ca.SX.sym("u", self.n_input), ca.SX.sym("speed")
+        d = ca.SX.sym("d", self.disturbances.size)
+        return ca.Function(f"{self.name}_rhs_d", [x, u, v, d], [f(x, u, v)], ["x", "u", "speed", "d"], ["xdot"])
+
+    def servo_rates(self, limits: Any) -> dict[int, float]:
+        """Input column -> slew rate (rad/s) of the inputs :meth:`step` applies through a rate-limited servo (the
+        servo ramps from the applied value toward the command at that rate from the start of the period, as
+        :func:`towfish_env.physics.dynamics3d.step`). The others act as commanded. Default: none."""
+        return {}
+
+    def stops(self, limits: Any) -> dict[int, float]:
+        """State column -> |x| at which :meth:`step` stops the state outside the rhs (rail stops); an optimal-control
+        problem on :meth:`casadi_rhs` keeps those states inside. Default: none."""
+        return {}
+
     def scales_over_speeds(self, params: Any, speed: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """T_x and T_u over an array of speeds: (..., n_state), (..., n_input) (one call per distinct speed).
 

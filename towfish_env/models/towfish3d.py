@@ -22,7 +22,7 @@ import numpy as np
 
 from towfish_env.models.base import Layout, Model, ObsState, register_model
 from towfish_env.physics import dynamics3d
-from towfish_env.physics.parameters import PAPER_Q, PAPER_R, SPEED_HALF, SPEED_MID, SPEED_RANGE
+from towfish_env.physics.parameters import PAPER_Q, PAPER_R, SPEED_GRID, SPEED_HALF, SPEED_MID, SPEED_RANGE
 
 __all__ = [
     "TOWFISH3D",
@@ -141,6 +141,17 @@ class TowFish3DModel(Model):
     def casadi_rhs(self, params: dynamics3d.TowFish3DParams) -> Any:
         return dynamics3d.casadi_rhs_function(params)
 
+    disturbances = Layout(("current",), ("m/s",))
+
+    def casadi_disturbed_rhs(self, params: dynamics3d.TowFish3DParams) -> Any:
+        return dynamics3d.casadi_rhs_function(params, current=True)
+
+    def servo_rates(self, limits: dynamics3d.TowFish3DLimits) -> dict[int, float]:
+        return {0: math.radians(limits.longitudinal.fin_rate_deg_s), 2: math.radians(limits.rudder_rate_deg_s)}
+
+    def stops(self, limits: dynamics3d.TowFish3DLimits) -> dict[int, float]:
+        return {5: float(limits.longitudinal.rail_max), 13: float(limits.lateral_rail_max)}
+
     def encode_obs(
         self,
         params: dynamics3d.TowFish3DParams,
@@ -168,6 +179,15 @@ class TowFish3DModel(Model):
 
 
 TOWFISH3D = register_model(TowFish3DModel(), env_ids=("TowFish3D-v0",))
+
+
+def _check_grid(speeds: Any) -> np.ndarray:
+    grid = np.asarray(speeds, dtype=float)
+    if grid.ndim != 1 or grid.size < 2 or not np.all(np.isfinite(grid)) or np.any(np.diff(grid) <= 0):
+        raise ValueError(f"speeds must be at least 2 strictly increasing speeds (m/s), got {speeds!r}")
+    if grid[0] < SPEED_RANGE[0] or grid[-1] > SPEED_RANGE[1]:
+        raise ValueError(f"speeds must lie in the speed range {list(SPEED_RANGE)} m/s, got {speeds!r}")
+    return grid
 
 
 def lateral_eigen(params: dynamics3d.TowFish3DParams | None = None, speed: float = 3.0) -> list[dict[str, Any]]:
@@ -245,12 +265,23 @@ def longitudinal_lqr(speed: float, params: Any = None) -> np.ndarray:
 class LQR3DPolicy:
     """u = −K(V̄) x on TowFish3D-v0's observation, clipped to the actuator limits, with SB3's ``predict``.
 
-    ``actuators``: the env's actuator set; the gain is designed at each observed speed (gain-scheduled) on the
-    model's nondimensional linearization: ``"rudder"``, ``"lateral_mass"``, ``"lateral"`` the independent lateral
-    LQR on those inputs; ``"longitudinal"`` the longitudinal LQR; ``"all"`` both side by side (decoupled), or with
-    ``coupled`` the full-state LQR on all 15 states and 4 inputs."""
+    ``actuators``: the env's actuator set, designed on the model's nondimensional linearization: ``"rudder"``,
+    ``"lateral_mass"``, ``"lateral"`` the independent lateral LQR on those inputs; ``"longitudinal"`` the
+    longitudinal LQR; ``"all"`` both side by side (decoupled), or with ``coupled`` the full-state LQR on all 15
+    states and 4 inputs.
 
-    def __init__(self, actuators: str = "lateral", coupled: bool = False, params: Any = None, limits: Any = None):
+    Gain-scheduled over speed as the longitudinal LQR (:class:`towfish_env.control.lqr_schedule.GainSchedule`): the
+    nondimensional gain K̃ designed on ``speeds`` (default every 0.1 m/s from 0.5 to 3) and interpolated
+    piecewise-cubically (PCHIP), K = T_u⁻¹ K̃(V̄) T_x; ``speeds=None`` designs at each observed speed instead."""
+
+    def __init__(
+        self,
+        actuators: str = "lateral",
+        coupled: bool = False,
+        params: Any = None,
+        limits: Any = None,
+        speeds: tuple[float, ...] | None = SPEED_GRID,
+    ):
         self.actuators = actuators
         self.cols = list(TOWFISH3D.check_actuators(actuators))
         if coupled and actuators != "all":
@@ -260,22 +291,46 @@ class LQR3DPolicy:
         self.limits = TOWFISH3D.default_limits() if limits is None else limits
         self._high = TOWFISH3D.input_limits(self.limits)
         self._gains: dict[float, np.ndarray] = {}
+        self.speeds = None if speeds is None else _check_grid(speeds)
+        self._interp = None
         suffix = ":coupled" if coupled else ""
         self.name = f"lqr3d:{actuators}{suffix}"
 
+    def design(self, speed: float) -> np.ndarray:
+        """K (4, 15) designed at ``speed`` (m/s), physical units."""
+        lateral = [c for c in self.cols if c >= 2]
+        if self.coupled:
+            return coupled_lqr(speed, (0, 1, 2, 3), self.params)
+        k = lateral_lqr(speed, tuple(lateral), self.params) if lateral else np.zeros((4, 15))
+        if 0 in self.cols:
+            k = k + longitudinal_lqr(speed, self.params)
+        return k
+
     def gain(self, speed: float) -> np.ndarray:
-        """K (4, 15) at ``speed`` (m/s), kept per speed."""
+        """K (4, 15) at ``speed`` (m/s): the schedule's (or the design at that speed), kept per speed."""
         speed = float(speed)
         if speed not in self._gains:
-            lateral = [c for c in self.cols if c >= 2]
-            if self.coupled:
-                k = coupled_lqr(speed, (0, 1, 2, 3), self.params)
+            if self.speeds is None:
+                self._gains[speed] = self.design(speed)
             else:
-                k = lateral_lqr(speed, tuple(lateral), self.params) if lateral else np.zeros((4, 15))
-                if 0 in self.cols:
-                    k = k + longitudinal_lqr(speed, self.params)
-            self._gains[speed] = k
+                lo, hi = self.speeds[0], self.speeds[-1]
+                if not (math.isfinite(speed) and lo - 1e-9 <= speed <= hi + 1e-9):
+                    raise ValueError(f"speed={speed!r} is outside the scheduled range [{lo}, {hi}] m/s")
+                if self._interp is None:
+                    import scipy.interpolate
+
+                    table = np.stack([self._nondimensional(v, self.design(v)) for v in self.speeds])
+                    self._interp = scipy.interpolate.PchipInterpolator(self.speeds, table, axis=0)
+                k_nd = self._interp(min(max(speed, lo), hi))
+                self._gains[speed] = self._nondimensional(speed, k_nd, inverse=True)
         return self._gains[speed]
+
+    def _nondimensional(self, speed: float, k: np.ndarray, inverse: bool = False) -> np.ndarray:
+        """K̃ = T_u K T_x⁻¹ (``inverse``: K from K̃)."""
+        tx = TOWFISH3D.state_scale(self.params, speed)
+        tu = TOWFISH3D.input_scale(self.params, speed)
+        ratio = tu[:, None] / tx[None, :]
+        return k / ratio if inverse else k * ratio
 
     def predict(
         self, observation: np.ndarray, state: Any = None, episode_start: Any = None, deterministic: bool = True

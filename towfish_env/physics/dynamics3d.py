@@ -489,16 +489,19 @@ def mass_matrix(params: TowFish3DParams, rx: float, ry: float) -> np.ndarray:
     return np.asarray(_functions(params)["mass"]([rx, ry]), dtype=float)
 
 
-def casadi_rhs_function(params: TowFish3DParams) -> Any:
-    """CasADi Function f(x[15], u[4], speed) -> ẋ with F̄ = the trim's tow force (quadratic in speed), no current."""
+def casadi_rhs_function(params: TowFish3DParams, current: bool = False) -> Any:
+    """CasADi Function f(x[15], u[4], speed) -> ẋ with F̄ = the trim's tow force (quadratic in speed), off the rail
+    stops, no current; ``current``: f(x, u, speed, d[1]) with the lateral cross-current d (m/s)."""
     import casadi as ca
 
     free = _functions(params)["free"]
     x, uin, v = ca.SX.sym("x", N_STATE), ca.SX.sym("u", N_INPUT), ca.SX.sym("speed")
+    d = ca.SX.sym("d", 1)
     fbar = params.tow_force(1.0) * v * v
-    return ca.Function(
-        "towfish3d_rhs", [x, uin, v], [free(x, uin, v, fbar, 0.0, [1e9, 1e9])], ["x", "u", "speed"], ["xdot"]
-    )
+    xdot = free(x, uin, v, fbar, d[0] if current else 0.0, [1e9, 1e9])
+    if current:
+        return ca.Function("towfish3d_rhs_d", [x, uin, v, d], [xdot], ["x", "u", "speed", "d"], ["xdot"])
+    return ca.Function("towfish3d_rhs", [x, uin, v], [xdot], ["x", "u", "speed"], ["xdot"])
 
 
 def energy(params: TowFish3DParams, x: np.ndarray, speed: float = 0.0) -> float:

@@ -42,6 +42,7 @@ __all__ = [
     "PAPER_Q",
     "PAPER_R",
     "SEA_STATE_TABLE",
+    "SPEED_GRID",
     "SPEED_HALF",
     "SPEED_MID",
     "SPEED_RANGE",
@@ -65,6 +66,8 @@ SPEED_RANGE = (0.5, 3.0)
 SPEED_MID = 0.5 * (SPEED_RANGE[0] + SPEED_RANGE[1])
 SPEED_HALF = 0.5 * (SPEED_RANGE[1] - SPEED_RANGE[0])
 """The observation carries the speed as (V̄ − SPEED_MID) / SPEED_HALF ∈ [−1, 1]."""
+SPEED_GRID = tuple(round(SPEED_RANGE[0] + k * (SPEED_RANGE[1] - SPEED_RANGE[0]) / 25, 10) for k in range(26))
+"""Gain-schedule grid of the LQRs: 0.5 … 3 m/s every 0.1 m/s."""
 PAPER_Q = (1000.0, 1000.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 """Diagonal of the paper's state weight Q in cost (3), nondimensional state: depth and pitch only."""
 PAPER_R = (100.0, 1.0)

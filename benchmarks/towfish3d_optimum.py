@@ -1,0 +1,168 @@
+"""The MPC, the decoupled and the coupled LQR against the clairvoyant optimum J* on a deterministic TowFish3D-v0 grid.
+
+    nice python -u benchmarks/towfish3d_optimum.py --steps 100 --write   # docs/results/towfish3d_grid.{csv,md}
+
+Every case is a deterministic ``TowFish3D-v0`` episode (``actuators="all"``, no kicks) at 0.5 and 3 m/s: a yaw,
+a roll, a combined yaw + roll + pitch start, and a cross-current step from the trim. Per case:
+
+* ``lqr3d:all`` (the independent lateral and longitudinal LQRs side by side) and ``lqr3d:all:coupled`` (the
+  full-state LQR), clipped to the limits;
+* the MPC (:class:`towfish_env.control.model_mpc.ModelMPCPolicy` on the 6-DOF model through the model interface,
+  :class:`~towfish_env.control.mpc.MPCConfig`'s horizon rules, the LQR's Riccati terminal cost; it knows the
+  limits, not the current);
+* J* (:func:`towfish_env.control.optimum.solve_model_episode`): the episode's NLP on the same model, warm-started
+  from each controller's episode, replayed in the env. Checks that can fail: J* ≤ every controller's J (else
+  the solve stopped at a poor local minimum); J*'s NLP takes 2 RK4 sub-steps per period, its replay in the env
+  (5 sub-steps) agrees with its objective (``j_nlp`` vs ``j_star``); with ``--fine`` the NLP with the env's 5
+  sub-steps from J*'s actions, replayed, agrees with J*.
+
+Each finished case is kept in ``--cache`` (JSON) as it ends: an interrupted run resumes there.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from towfish_env.control.model_mpc import ModelMPCPolicy
+from towfish_env.control.mpc import MPCConfig
+from towfish_env.control.optimum import Episode, model_rollout, solve_model_episode
+from towfish_env.models.towfish3d import TOWFISH3D, LQR3DPolicy
+
+ROOT = Path(__file__).resolve().parents[1]
+SPEEDS = (0.5, 3.0)
+CASES = {
+    "yaw15": ({}, {"initial_yaw_deg": 15.0, "initial_roll_deg": 0.0}),
+    "roll10": ({}, {"initial_yaw_deg": 0.0, "initial_roll_deg": 10.0}),
+    "yaw15_roll10_pitch15": ({}, {"state": TOWFISH3D.attitude_state(15.0, 10.0, 15.0).tolist()}),
+    "current0.1": ({"current": 0.1, "current_time": 1.0}, {"initial_yaw_deg": 0.0, "initial_roll_deg": 0.0}),
+}
+"""label -> (env kwargs, reset options); every case has ``kick_rate=0`` and ``actuators="all"``."""
+CONTROLLERS = ("mpc", "lqr3d:all", "lqr3d:all:coupled")
+J_STAR_OPTIONS = {"ipopt.max_iter": 150, "ipopt.mu_strategy": "adaptive", "ipopt.tol": 1e-6}
+J_STAR_SUBSTEPS = 2
+"""RK4 sub-steps per 0.1 s period in J*'s NLP (the env takes 5): the replay in the env, which J* is, checks the
+coarser NLP to :data:`~towfish_env.control.optimum.REPLAY_RTOL` on every case (``j_nlp`` vs ``j_star``)."""
+
+
+def episode(label: str, speed: float, steps: int) -> Episode:
+    kwargs, options = CASES[label]
+    return Episode(
+        speed=speed, actuators="all", env_kwargs={"kick_rate": 0.0, **kwargs}, reset_options=options, seed=0,
+        max_steps=steps, label=f"{label} @ {speed} m/s", env_id="TowFish3D-v0",
+    )  # fmt: skip
+
+
+def controller(name: str):
+    if name == "mpc":
+        return ModelMPCPolicy(TOWFISH3D, "all", config=MPCConfig())
+    return LQR3DPolicy("all", coupled=name.endswith(":coupled"))
+
+
+def run_case(label: str, speed: float, steps: int, fine: bool) -> dict:
+    ep = episode(label, speed, steps)
+    row: dict = {"case": label, "speed": speed, "steps": steps}
+    warm = {}
+    for name in CONTROLLERS:
+        policy = controller(name)
+        t0 = time.process_time()
+        ro = model_rollout(ep, policy)
+        row[f"J[{name}]"] = ro.cost
+        row[f"stop_hits[{name}]"] = ro.stop_hits
+        row[f"failed[{name}]"] = ro.terminated
+        if name == "mpc":
+            row["mpc_cpu_s"] = time.process_time() - t0
+            row["mpc_solver_failures"] = policy.failures
+            row["mpc_iter_median"] = float(np.median(policy.iterations))
+        if not ro.terminated:
+            warm[name] = ro.actions
+    t0 = time.process_time()
+    opt = solve_model_episode(ep, warm, J_STAR_OPTIONS, n_substeps=J_STAR_SUBSTEPS)
+    row.update(j_star=opt.j_star, j_nlp=opt.j_nlp, jstar_cpu_s=time.process_time() - t0, jstar_iter=opt.iterations)
+    row["jstar_start"] = min(opt.starts, key=opt.starts.get)
+    row["active"] = ", ".join(f"{k} {100 * v:.1f} %" for k, v in opt.active.items() if v > 0) or "-"
+    for name in CONTROLLERS:
+        row[f"J/J*[{name}]"] = row[f"J[{name}]"] / opt.j_star
+    row["jstar_below_all"] = all(opt.j_star <= row[f"J[{n}]"] * (1 + 1e-9) for n in CONTROLLERS)
+    if fine:
+        fine_opt = solve_model_episode(ep, {"jstar": opt.actions}, J_STAR_OPTIONS, n_substeps=5)
+        row["j_star_fine"] = fine_opt.j_star
+        row["fine_rel_diff"] = (fine_opt.j_star - opt.j_star) / opt.j_star
+    return row
+
+
+def write_table(rows: list[dict], out: Path, command: str, loads: list[str]) -> None:
+    out.parent.mkdir(parents=True, exist_ok=True)
+    keys = list(dict.fromkeys(k for r in rows for k in r))
+    with open(out.with_suffix(".csv"), "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=keys)
+        writer.writeheader()
+        writer.writerows(rows)
+    cols = ["case", "speed", "steps", "j_star", "j_nlp", "J/J*[mpc]", "J/J*[lqr3d:all]", "J/J*[lqr3d:all:coupled]",
+            "jstar_below_all", "jstar_start", "active", "mpc_solver_failures", "mpc_cpu_s", "jstar_cpu_s"]  # fmt: skip
+    if any("fine_rel_diff" in r for r in rows):
+        cols.insert(8, "fine_rel_diff")
+
+    def fmt(v):
+        if isinstance(v, float):
+            return f"{v:.4f}" if abs(v) < 1e4 else f"{v:.4g}"
+        return str(v)
+
+    lines = [f"Command: `{command}`", "", f"Load average (`uptime`) at start / end: {loads[0]} / {loads[-1]}", ""]
+    lines += ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    lines += ["| " + " | ".join(fmt(r.get(c, "")) for c in cols) + " |" for r in rows]
+    out.with_suffix(".md").write_text("\n".join(lines) + "\n")
+
+
+def load_average() -> str:
+    return " ".join(f"{v:.2f}" for v in os.getloadavg())
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--steps", type=int, default=100, help="episode length (control periods of 0.1 s)")
+    parser.add_argument("--speeds", type=float, nargs="+", default=list(SPEEDS))
+    parser.add_argument("--cases", nargs="+", default=list(CASES), choices=list(CASES))
+    parser.add_argument("--fine", action="store_true", help="also solve with the env's 5 RK4 sub-steps per period")
+    parser.add_argument("--cache", type=Path, default=ROOT / "docs" / "results" / "towfish3d_grid_cache.json")
+    parser.add_argument("--write", action="store_true", help="write docs/results/towfish3d_grid.{csv,md}")
+    parser.add_argument("--out", type=Path, default=ROOT / "docs" / "results" / "towfish3d_grid")
+    args = parser.parse_args()
+    if not 1 <= args.steps <= 600:
+        raise SystemExit(f"--steps must be in [1, 600], got {args.steps}")
+    cache = json.loads(args.cache.read_text()) if args.cache.exists() else {}
+    loads, rows = [load_average()], []
+    for speed in args.speeds:
+        for label in args.cases:
+            key = f"{label}|{speed}|{args.steps}|fine={args.fine}"
+            if key not in cache:
+                cache[key] = run_case(label, speed, args.steps, args.fine)
+                args.cache.parent.mkdir(parents=True, exist_ok=True)
+                args.cache.write_text(json.dumps(cache, indent=1, default=float))
+            rows.append(cache[key])
+            r = rows[-1]
+            print(f"{label} {speed} m/s: J* {r['j_star']:.4f}, J/J* mpc {r['J/J*[mpc]']:.4f} lqr "
+                  f"{r['J/J*[lqr3d:all]']:.4f} coupled {r['J/J*[lqr3d:all:coupled]']:.4f}", flush=True)  # fmt: skip
+    loads.append(load_average())
+    command = "nice python -u benchmarks/towfish3d_optimum.py " + " ".join(
+        [f"--steps {args.steps}", *(["--fine"] if args.fine else []), "--write"]
+    )
+    if args.write:
+        write_table(rows, args.out, command, loads)
+        print(f"wrote {args.out}.csv/.md")
+    else:
+        print("not written (pass --write)")
+    worst = max(r["J/J*[mpc]"] for r in rows)
+    print(f"worst J_MPC / J*: {worst:.4f} (goal <= 1.02: {'met' if worst <= 1.02 else 'missed'})")
+    assert all(math.isfinite(r["j_star"]) for r in rows)
+
+
+if __name__ == "__main__":
+    main()
