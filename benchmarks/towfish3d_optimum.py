@@ -12,9 +12,9 @@ a roll, a combined yaw + roll + pitch start, and a cross-current step from the t
   limits, not the current);
 * J* (:func:`towfish_env.control.optimum.solve_model_episode`): the episode's NLP on the same model, warm-started
   from each controller's episode, replayed in the env. Checks that can fail: J* ≤ every controller's J (else
-  the solve stopped at a poor local minimum); J*'s NLP takes 2 RK4 sub-steps per period, its replay in the env
-  (5 sub-steps) agrees with its objective (``j_nlp`` vs ``j_star``); with ``--fine`` the NLP with the env's 5
-  sub-steps from J*'s actions, replayed, agrees with J*.
+  the solve stopped at a poor local minimum), the replay in the env agreeing with the NLP's objective (``j_nlp``
+  vs ``j_star``; the env's compiled period against the NLP's rounded servo); with ``--fine`` the NLP with 10
+  RK4 sub-steps per period from J*'s actions, replayed, agrees with J*.
 
 Each finished case is kept in ``--cache`` (JSON) as it ends: an interrupted run resumes there.
 """
@@ -33,7 +33,7 @@ import numpy as np
 
 from towfish_env.control.model_mpc import ModelMPCPolicy
 from towfish_env.control.mpc import MPCConfig
-from towfish_env.control.optimum import Episode, model_rollout, solve_model_episode
+from towfish_env.control.optimum import Episode, InfeasibleEpisodeError, model_rollout, solve_model_episode
 from towfish_env.models.towfish3d import TOWFISH3D, LQR3DPolicy
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -42,14 +42,16 @@ CASES = {
     "yaw15": ({}, {"initial_yaw_deg": 15.0, "initial_roll_deg": 0.0}),
     "roll10": ({}, {"initial_yaw_deg": 0.0, "initial_roll_deg": 10.0}),
     "yaw15_roll10_pitch15": ({}, {"state": TOWFISH3D.attitude_state(15.0, 10.0, 15.0).tolist()}),
-    "current0.1": ({"current": 0.1, "current_time": 1.0}, {"initial_yaw_deg": 0.0, "initial_roll_deg": 0.0}),
+    "current0.1": ({"current": 0.1, "current_time": 0.5}, {"initial_yaw_deg": 0.0, "initial_roll_deg": 0.0}),
 }
 """label -> (env kwargs, reset options); every case has ``kick_rate=0`` and ``actuators="all"``."""
 CONTROLLERS = ("mpc", "lqr3d:all", "lqr3d:all:coupled")
-J_STAR_OPTIONS = {"ipopt.max_iter": 150, "ipopt.mu_strategy": "adaptive", "ipopt.tol": 1e-6}
-J_STAR_SUBSTEPS = 2
-"""RK4 sub-steps per 0.1 s period in J*'s NLP (the env takes 5): the replay in the env, which J* is, checks the
-coarser NLP to :data:`~towfish_env.control.optimum.REPLAY_RTOL` on every case (``j_nlp`` vs ``j_star``)."""
+J_STAR_OPTIONS = {"ipopt.max_iter": 300, "ipopt.mu_init": 1e-3, "ipopt.tol": 1e-6}
+"""IPOPT for J*: a small initial barrier keeps the iterates near the (feasible) controller episodes it starts from
+(the adaptive barrier strategy wandered off feasibility on the 6-DOF NLP)."""
+J_STAR_SUBSTEPS = 5
+"""RK4 sub-steps per 0.1 s period in J*'s NLP: the env's; the replay in the env, which J* is, checks the NLP to
+:data:`~towfish_env.control.optimum.REPLAY_RTOL` on every case (``j_nlp`` vs ``j_star``)."""
 
 
 def episode(label: str, speed: float, steps: int) -> Episode:
@@ -60,9 +62,23 @@ def episode(label: str, speed: float, steps: int) -> Episode:
     )  # fmt: skip
 
 
-def controller(name: str):
+MPC_HORIZON_S = 1.5
+"""The MPC's horizon (s) at 3 m/s (15 periods); at lower speeds it grows as l/V̄ within the 40-sub-step budget."""
+
+
+def mpc_config(speed: float) -> MPCConfig:
+    """Every model step one env period (the servo-path relaxation needs them alike), RK4 sub-steps by MPCConfig's
+    rule (2 at 3 m/s, 1 at 0.5 m/s), 15 periods at 3 m/s and as many as the 40-sub-step budget allows below."""
+    base = MPCConfig(step_time_units=0.0)
+    scale = type("Length", (), {"length": TOWFISH3D.default_params().longitudinal.length})()
+    n_sub = base.later_substeps(scale, speed)
+    horizon = min(40 // n_sub, max(15, round(MPC_HORIZON_S * 3.0 / speed / 0.1)))
+    return MPCConfig(horizon=horizon, substep_budget=None, n_substeps=n_sub, model_substeps=n_sub, step_time_units=0.0)
+
+
+def controller(name: str, speed: float):
     if name == "mpc":
-        return ModelMPCPolicy(TOWFISH3D, "all", config=MPCConfig())
+        return ModelMPCPolicy(TOWFISH3D, "all", config=mpc_config(speed), servo_path=True)
     return LQR3DPolicy("all", coupled=name.endswith(":coupled"))
 
 
@@ -71,9 +87,10 @@ def run_case(label: str, speed: float, steps: int, fine: bool) -> dict:
     row: dict = {"case": label, "speed": speed, "steps": steps}
     warm = {}
     for name in CONTROLLERS:
-        policy = controller(name)
+        policy = controller(name, speed)
         t0 = time.process_time()
         ro = model_rollout(ep, policy)
+        print(f"  {label} {speed} m/s {name}: J {ro.cost:.6g} ({time.process_time() - t0:.0f} s CPU)", flush=True)
         row[f"J[{name}]"] = ro.cost
         row[f"stop_hits[{name}]"] = ro.stop_hits
         row[f"failed[{name}]"] = ro.terminated
@@ -84,15 +101,23 @@ def run_case(label: str, speed: float, steps: int, fine: bool) -> dict:
         if not ro.terminated:
             warm[name] = ro.actions
     t0 = time.process_time()
-    opt = solve_model_episode(ep, warm, J_STAR_OPTIONS, n_substeps=J_STAR_SUBSTEPS)
+    try:
+        opt = solve_model_episode(ep, warm, J_STAR_OPTIONS, n_substeps=J_STAR_SUBSTEPS)
+    except InfeasibleEpisodeError as err:  # no start converged within the iteration cap: no J*, said so
+        row.update(j_star=math.nan, j_nlp=math.nan, jstar_cpu_s=time.process_time() - t0, jstar_start=str(err))
+        for name in CONTROLLERS:
+            row[f"J/J*[{name}]"] = math.nan
+        return row
     row.update(j_star=opt.j_star, j_nlp=opt.j_nlp, jstar_cpu_s=time.process_time() - t0, jstar_iter=opt.iterations)
+    row.update(j_relax=opt.j_relax, gap_relax_pct=100.0 * opt.gap if opt.gap is not None else math.nan)
     row["jstar_start"] = min(opt.starts, key=opt.starts.get)
+    row["jstar_starts"] = "; ".join(f"{k} {v:.6g}" for k, v in opt.starts.items())
     row["active"] = ", ".join(f"{k} {100 * v:.1f} %" for k, v in opt.active.items() if v > 0) or "-"
     for name in CONTROLLERS:
         row[f"J/J*[{name}]"] = row[f"J[{name}]"] / opt.j_star
     row["jstar_below_all"] = all(opt.j_star <= row[f"J[{n}]"] * (1 + 1e-9) for n in CONTROLLERS)
     if fine:
-        fine_opt = solve_model_episode(ep, {"jstar": opt.actions}, J_STAR_OPTIONS, n_substeps=5)
+        fine_opt = solve_model_episode(ep, {"jstar": opt.actions}, J_STAR_OPTIONS, n_substeps=10)
         row["j_star_fine"] = fine_opt.j_star
         row["fine_rel_diff"] = (fine_opt.j_star - opt.j_star) / opt.j_star
     return row
@@ -105,8 +130,9 @@ def write_table(rows: list[dict], out: Path, command: str, loads: list[str]) -> 
         writer = csv.DictWriter(f, fieldnames=keys)
         writer.writeheader()
         writer.writerows(rows)
-    cols = ["case", "speed", "steps", "j_star", "j_nlp", "J/J*[mpc]", "J/J*[lqr3d:all]", "J/J*[lqr3d:all:coupled]",
-            "jstar_below_all", "jstar_start", "active", "mpc_solver_failures", "mpc_cpu_s", "jstar_cpu_s"]  # fmt: skip
+    cols = ["case", "speed", "steps", "j_star", "j_nlp", "j_relax", "gap_relax_pct", "J/J*[mpc]",
+            "J/J*[lqr3d:all]", "J/J*[lqr3d:all:coupled]", "jstar_below_all", "jstar_start", "active",
+            "mpc_solver_failures", "mpc_cpu_s", "jstar_cpu_s"]  # fmt: skip
     if any("fine_rel_diff" in r for r in rows):
         cols.insert(8, "fine_rel_diff")
 
@@ -130,7 +156,7 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=100, help="episode length (control periods of 0.1 s)")
     parser.add_argument("--speeds", type=float, nargs="+", default=list(SPEEDS))
     parser.add_argument("--cases", nargs="+", default=list(CASES), choices=list(CASES))
-    parser.add_argument("--fine", action="store_true", help="also solve with the env's 5 RK4 sub-steps per period")
+    parser.add_argument("--fine", action="store_true", help="also solve with 10 RK4 sub-steps per period")
     parser.add_argument("--cache", type=Path, default=ROOT / "docs" / "results" / "towfish3d_grid_cache.json")
     parser.add_argument("--write", action="store_true", help="write docs/results/towfish3d_grid.{csv,md}")
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "results" / "towfish3d_grid")
@@ -148,7 +174,7 @@ def main() -> None:
                 args.cache.write_text(json.dumps(cache, indent=1, default=float))
             rows.append(cache[key])
             r = rows[-1]
-            print(f"{label} {speed} m/s: J* {r['j_star']:.4f}, J/J* mpc {r['J/J*[mpc]']:.4f} lqr "
+            print(f"{label} {speed} m/s: J* {r['j_star']:.6g}, J/J* mpc {r['J/J*[mpc]']:.4f} lqr "
                   f"{r['J/J*[lqr3d:all]']:.4f} coupled {r['J/J*[lqr3d:all:coupled]']:.4f}", flush=True)  # fmt: skip
     loads.append(load_average())
     command = "nice python -u benchmarks/towfish3d_optimum.py " + " ".join(
@@ -159,9 +185,13 @@ def main() -> None:
         print(f"wrote {args.out}.csv/.md")
     else:
         print("not written (pass --write)")
-    worst = max(r["J/J*[mpc]"] for r in rows)
-    print(f"worst J_MPC / J*: {worst:.4f} (goal <= 1.02: {'met' if worst <= 1.02 else 'missed'})")
-    assert all(math.isfinite(r["j_star"]) for r in rows)
+    ratios = [r["J/J*[mpc]"] for r in rows if math.isfinite(r["J/J*[mpc]"])]
+    if ratios:
+        worst = max(ratios)
+        print(f"worst J_MPC / J*: {worst:.4f} (goal <= 1.02: {'met' if worst <= 1.02 else 'missed'})")
+    missing = [f"{r['case']} @ {r['speed']}" for r in rows if not math.isfinite(r["j_star"])]
+    if missing:
+        print(f"no J* (no start converged within {J_STAR_OPTIONS['ipopt.max_iter']} iterations): {missing}")
 
 
 if __name__ == "__main__":

@@ -94,6 +94,31 @@ def test_generic_period_reproduces_the_env_step_and_its_reward(speed: float) -> 
         node = want
 
 
+def test_every_env_servo_ramp_is_feasible_for_the_relaxation_at_the_same_cost() -> None:
+    """The relaxation's defining property (J_relax ≤ the env problem): a ramp episode of the env problem (exact
+    clip), packed as servo paths, satisfies every relaxation constraint (defects, servo moves ≤ δ̇max h/2, angle
+    bounds) and costs the same, and unpacking it gives back the commands where the ramp reaches them."""
+    from dataclasses import replace
+
+    ramp = ModelProblem(TOWFISH3D, PARAMS, LIMITS, 3.0, 6, "all", servo_smoothing=0.0)
+    exact = ModelTranscription(ramp, {"ipopt.max_iter": 0})
+    free = ModelTranscription(replace(ramp, servo_path=True), {"ipopt.max_iter": 0})
+    rng = np.random.default_rng(5)
+    acts = rng.uniform(-1.0, 1.0, (6, 4)) * np.array([1.0, 0.2, 1.0, 0.2])
+    node0 = ramp.node(TOWFISH3D.attitude_state(10.0, 5.0, 3.0), np.zeros(4))
+    nodes = exact.rollout(node0, acts)
+    w_exact, w_free = exact.pack(nodes, acts), free.pack(nodes, acts)
+    par = free.parameters(node0)
+    assert max(free.violations(w_free, par).values()) < 1e-12
+    assert np.all(w_free >= free.lbw) and np.all(w_free <= free.ubw)
+    costs = (np.sum(np.asarray(tr._cost_fn(w, par))) for tr, w in ((exact, w_exact), (free, w_free)))
+    assert next(costs) == pytest.approx(next(costs), rel=1e-12)
+    back = free.unpack(w_free, node0)[1]
+    reached = np.abs(nodes[1:, 15:] - acts[:, [0, 2]] * math.radians(25.0)) < 1e-12
+    np.testing.assert_allclose(back[:, [0, 2]][reached], acts[:, [0, 2]][reached], atol=1e-12)
+    np.testing.assert_array_equal(back[:, [1, 3]], acts[:, [1, 3]])
+
+
 def test_disturbance_schedule_is_the_current_the_env_applies() -> None:
     env = TowFish3DEnv(speed=1.0, kick_rate=0.0, current=0.2, current_time=0.3)
     env.reset(seed=0)
@@ -119,7 +144,8 @@ def test_optimum_on_a_short_3d_episode_is_below_the_lqr_and_replays() -> None:
     lqr = model_rollout(ep, LQR3DPolicy("all"))
     opt = solve_model_episode(ep, {"lqr": lqr.actions}, {"ipopt.max_iter": 100}, n_substeps=2)
     assert opt.j_star < 0.98 * lqr.cost
-    assert opt.j_star == pytest.approx(opt.j_nlp, rel=5e-3)
+    assert math.isnan(opt.j_nlp) or opt.j_star == pytest.approx(opt.j_nlp, rel=5e-3)  # nan: the projected relaxation
+    assert opt.j_relax <= opt.j_star  # the bracket: the relaxation's minimum below the achieved env trajectory
     again = model_rollout(ep, actions=opt.actions)
     assert again.cost == opt.j_star and not again.terminated and again.stop_hits == 0
 
@@ -146,15 +172,16 @@ def test_model_problem_refuses_bad_fields() -> None:
 
 @pytest.mark.slow
 def test_mpc_on_the_6dof_model_beats_the_lqr_on_a_short_yaw_roll_start() -> None:
-    """The MPC through the model interface (MPCConfig's horizon, Riccati terminal cost) on 2 s of a 3 m/s yaw + roll
-    start: no solver failure, below the decoupled LQR's J. ~1 min."""
+    """The MPC through the model interface (the servo-path relaxation, 15 periods, Riccati terminal cost) on 2 s of a
+    3 m/s yaw + roll start: no solver failure, below the decoupled LQR's J. ~1 min."""
     from towfish_env.control.model_mpc import ModelMPCPolicy
     from towfish_env.control.mpc import MPCConfig
     from towfish_env.control.optimum import Episode, model_rollout
 
     ep = Episode(speed=3.0, actuators="all", env_kwargs={"kick_rate": 0.0}, max_steps=20, env_id="TowFish3D-v0",
                  reset_options={"initial_yaw_deg": 15.0, "initial_roll_deg": 10.0})  # fmt: skip
-    mpc = ModelMPCPolicy(TOWFISH3D, "all", config=MPCConfig())
+    cfg = MPCConfig(horizon=15, substep_budget=None, n_substeps=2, model_substeps=2, step_time_units=0.0)
+    mpc = ModelMPCPolicy(TOWFISH3D, "all", config=cfg, servo_path=True)
     ro = model_rollout(ep, mpc)
     assert mpc.failures == 0 and not ro.terminated and ro.stop_hits == 0
     assert ro.cost < model_rollout(ep, LQR3DPolicy("all")).cost

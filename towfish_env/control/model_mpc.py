@@ -61,6 +61,10 @@ class ModelProblem:
     terminal: tuple[float, ...] | None = None
     """Row-major weight S of a terminal cost ½ sᵀ S s on the last node (n_node × n_node), or None."""
     stop_margin: float = 1e-3
+    servo_path: bool = False
+    """The relaxation: the servo angles at the RK4 stage times (every half sub-step) are decision variables within
+    the angle limits, moving at most δ̇max h/2 between stages (linear constraints). Every env ramp sampled there
+    satisfies them, so the relaxation's minimum is ≤ the env problem's; its servo-column actions are unused (0)."""
     servo_smoothing: float = SMOOTHING
     """Corner radius of the servo clip as a fraction of the largest move per sub-step (twice differentiable for
     IPOPT; replayed in the env the optimum is judged by the env's exact clip); 0: the exact clip."""
@@ -81,6 +85,10 @@ class ModelProblem:
             raise ValueError(f"servo_smoothing must be in [0, 10], got {self.servo_smoothing!r}")
         if not 0.0 <= self.stop_margin < 1.0:
             raise ValueError(f"stop_margin must be in [0, 1), got {self.stop_margin!r}")
+        if self.servo_path and (
+            self.first_dt not in (None, self.dt) or self.first_substeps not in (None, self.n_substeps)
+        ):
+            raise ValueError("servo_path needs every period alike (first_dt and first_substeps None)")
         if self.terminal is not None and len(self.terminal) != self.n_node**2:
             raise ValueError(f"terminal must hold {self.n_node**2} values ({self.n_node}²), got {len(self.terminal)}")
 
@@ -103,6 +111,29 @@ class ModelProblem:
     def n_node(self) -> int:
         return self.model.n_state + len(self.servos)
 
+    @property
+    def n_path(self) -> int:
+        """Servo path variables per period (``servo_path``): each servo's angle at the 2 n_substeps half sub-steps."""
+        return len(self.servos) * 2 * self.n_substeps if self.servo_path else 0
+
+    def servo_max(self) -> np.ndarray:
+        """|δ| limits (rad) of the servo inputs, in :attr:`servos` order."""
+        scale = dict(zip(self.cols, self.model.action_scale(self.limits, self.actuators), strict=True))
+        return np.array([float(scale[c]) for c, _ in self.servos])
+
+    def ramp_path(self, nodes: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        """(N, n_path) servo angles of the env's ramps (exact clip) at the half sub-steps, from the nodes' applied
+        angles and the actions' commands (servo-major, then time)."""
+        n = self.model.n_state
+        col_of = {c: j for j, c in enumerate(self.cols)}
+        t = np.arange(1, 2 * self.n_substeps + 1) * 0.5 * self.dt / self.n_substeps
+        paths = []
+        for i, ((c, rate), top) in enumerate(zip(self.servos, self.servo_max(), strict=True)):
+            delta0 = np.asarray(nodes, float)[:-1, n + i][:, None]
+            cmd = np.asarray(actions, float)[:, col_of[c]][:, None] * top
+            paths.append(delta0 + np.clip(cmd - delta0, -rate * t, rate * t))
+        return np.concatenate(paths, axis=1) if paths else np.zeros((len(actions), 0))
+
     def node(self, x: np.ndarray, applied: np.ndarray) -> np.ndarray:
         """[x̃, δ] of a physical state ``x`` and the applied inputs ``applied`` (n_input, physical)."""
         tx = self.model.state_scale(self.params, self.speed)
@@ -119,6 +150,8 @@ def period_function(problem: ModelProblem, dt: float, n_substeps: int) -> ca.Fun
     s = ca.SX.sym("s", problem.n_node)
     a = ca.SX.sym("a", problem.n_act)
     d = ca.SX.sym("d", nd)
+    n_half = 2 * n_substeps
+    path = ca.SX.sym("path", len(servos) * n_half) if problem.servo_path else None
     tx = m.state_scale(p, problem.speed)
     tu = m.input_scale(p, problem.speed)
     scale = m.action_scale(problem.limits, problem.actuators)
@@ -130,6 +163,11 @@ def period_function(problem: ModelProblem, dt: float, n_substeps: int) -> ca.Fun
 
     def inputs_at(t: float) -> ca.SX:
         u = list(cmd)
+        if path is not None:  # the relaxation: the stage's own path variable (t is a multiple of h/2)
+            m_half = round(t / (0.5 * h))
+            for i, (c, _) in enumerate(servos):
+                u[c] = s[n + i] if m_half == 0 else path[i * n_half + m_half - 1]
+            return ca.vertcat(*u)
         for i, (c, rate) in enumerate(servos):
             want, limit = cmd[c] - s[n + i], rate * t
             if problem.servo_smoothing > 0.0:
@@ -157,10 +195,17 @@ def period_function(problem: ModelProblem, dt: float, n_substeps: int) -> ca.Fun
     weight = 0.5 * dt / m.time_scale(p, problem.speed)
     residuals = ca.vertcat(np.sqrt(q * weight) * xt, np.sqrt(r * weight) * ut)  # cost = ‖residuals‖²
     s_next = ca.vertcat(xt, *[u_end[c] for c, _ in servos])
-    return ca.Function(
-        "model_period", [s, a, d], [s_next, ca.sumsqr(residuals), ca.vertcat(*stopped), residuals],
-        ["s", "a", "d"], ["s_next", "cost", "stops", "residuals"],
-    )  # fmt: skip
+    ins, names = [s, a, d], ["s", "a", "d"]
+    outs, out_names = (
+        [s_next, ca.sumsqr(residuals), ca.vertcat(*stopped), residuals],
+        ["s_next", "cost", "stops", "residuals"],
+    )
+    if path is not None:  # the moves between consecutive stage angles (bounded by δ̇max h/2)
+        moves = [path[i * n_half] - s[n + i] for i in range(len(servos))]
+        moves += [path[i * n_half + m] - path[i * n_half + m - 1] for i in range(len(servos)) for m in range(1, n_half)]
+        ins, names = [*ins, path], [*names, "path"]
+        outs, out_names = [*outs, ca.vertcat(*moves)], [*out_names, "moves"]
+    return ca.Function("model_period", ins, outs, names, out_names)
 
 
 class ModelTranscription:
@@ -180,12 +225,19 @@ class ModelTranscription:
         first_ns = problem.n_substeps if problem.first_substeps is None else problem.first_substeps
         same = first_dt == problem.dt and first_ns == problem.n_substeps
         self.step_first = self.step if same else period_function(problem, first_dt, first_ns)
+        ramp = dataclasses.replace(problem, servo_path=False)
+        self.ramp_step = period_function(ramp, problem.dt, problem.n_substeps) if problem.servo_path else self.step
+        """The env problem's period (the servo ramp): what :meth:`rollout` simulates."""
         nodes = ca.MX.sym("nodes", nn, n)
         acts = ca.MX.sym("acts", na, n)
         par = ca.MX.sym("par", nn + nd * n)
         dist = ca.reshape(par[nn:], nd, n)
         prev = ca.horzcat(par[:nn], nodes[:, : n - 1])
-        if same:
+        paths = ca.MX.sym("paths", problem.n_path, n) if problem.servo_path else None
+        moves = None
+        if paths is not None:
+            s_next, cost, stopped, res, moves = self.step.map(n)(prev, acts, dist, paths)
+        elif same:
             s_next, cost, stopped, res = self.step.map(n)(prev, acts, dist)
         else:
             s_next, cost, stopped, res = self.step_first(prev[:, 0], acts[:, 0], dist[:, 0])
@@ -201,22 +253,39 @@ class ModelTranscription:
             s_mat = ca.DM(np.asarray(problem.terminal, float).reshape(nn, nn))
             terminal = 0.5 * ca.bilin(s_mat, nodes[:, n - 1], nodes[:, n - 1])
             objective = objective + terminal
-        self.w = ca.vertcat(ca.vec(nodes), ca.vec(acts))
-        self.g = ca.vertcat(defects, stopped)
+        self.w = ca.vertcat(ca.vec(nodes), ca.vec(acts), *([ca.vec(paths)] if paths is not None else []))
+        self.g = ca.vertcat(defects, stopped, *([ca.vec(moves)] if moves is not None else []))
         self.par = par
         self.objective = objective
         self.n_nodes_w = nn * n
         self._cost_fn = ca.Function("model_step_costs", [self.w, par], [cost])
         self._g_fn = ca.Function("model_g", [self.w, par], [self.g])
-        self.group_slices = {"dynamics": slice(0, defects.numel()), "stops": slice(defects.numel(), self.g.numel())}
+        n_stops = stopped.numel()
+        self.group_slices = {
+            "dynamics": slice(0, defects.numel()),
+            "stops": slice(defects.numel(), defects.numel() + n_stops),
+            "servo_rate": slice(defects.numel() + n_stops, self.g.numel()),
+        }
         bounds = [b * (1.0 - problem.stop_margin) for b in problem.model.stops(problem.limits).values()]
         per_step = np.tile(bounds, first_ns)
         later = np.tile(bounds, problem.n_substeps * (n - 1))
         stop_hi = np.concatenate([per_step, later]) if bounds else np.zeros(0)
-        self.lbg = np.concatenate([np.zeros(defects.numel()), -stop_hi])
-        self.ubg = np.concatenate([np.zeros(defects.numel()), stop_hi])
-        self.lbw = np.concatenate([np.full(nn * n, -np.inf), -np.ones(na * n)])
-        self.ubw = -self.lbw
+        n_sv, half = len(problem.servos), 2 * problem.n_substeps
+        rate_hi = np.zeros(0)
+        path_hi = np.zeros(0)
+        if paths is not None:
+            step_max = np.array([rate for _, rate in problem.servos]) * 0.5 * problem.dt / problem.n_substeps
+            rate_hi = np.tile(np.concatenate([step_max, np.repeat(step_max, half - 1)]), n)
+            path_hi = np.tile(np.repeat(problem.servo_max(), half), n)
+        self.lbg = np.concatenate([np.zeros(defects.numel()), -stop_hi, -rate_hi])
+        self.ubg = np.concatenate([np.zeros(defects.numel()), stop_hi, rate_hi])
+        act_hi = np.ones((n, na))
+        if paths is not None:  # the servo columns' commands are not used by the relaxation: fixed at 0
+            act_hi[:, [problem.cols.index(c) for c, _ in problem.servos]] = 0.0
+        self.ubw = np.concatenate([np.full(nn * n, np.inf), act_hi.reshape(-1), path_hi])
+        self.lbw = -self.ubw
+        self.n_acts_w = na * n
+        del n_sv
         opts = dict(DEFAULT_IPOPT)
         opts.update(solver_options or {})
         if hessian == "gauss-newton":  # 2 J_Rᵀ J_R (+ the terminal's Hessian): PSD, no constraint curvature
@@ -233,13 +302,29 @@ class ModelTranscription:
         self.solver = ca.nlpsol("model_ocp", "ipopt", nlp, opts)
 
     def pack(self, nodes: np.ndarray, actions: np.ndarray) -> np.ndarray:
-        """Decision vector from nodes (N+1, n_node) (row 0 is ignored) and actions (N, n_act)."""
-        return np.concatenate([np.asarray(nodes, float)[1:].reshape(-1), np.asarray(actions, float).reshape(-1)])
+        """Decision vector from nodes (N+1, n_node) (row 0 is ignored) and actions (N, n_act); with ``servo_path``
+        the paths are the env ramps of the actions' servo commands (whose columns the vector then holds at 0)."""
+        problem = self.problem
+        acts = np.asarray(actions, float)
+        parts = [np.asarray(nodes, float)[1:].reshape(-1)]
+        if problem.servo_path:
+            paths = problem.ramp_path(nodes, acts)
+            acts = acts.copy()
+            acts[:, [problem.cols.index(c) for c, _ in problem.servos]] = 0.0
+            return np.concatenate([*parts, acts.reshape(-1), paths.T.reshape(-1, order="F")])
+        return np.concatenate([*parts, acts.reshape(-1)])
 
     def unpack(self, w: np.ndarray, node0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        n, nn = self.problem.n_steps, self.problem.n_node
+        """Nodes (N+1, n_node) and env actions (N, n_act); with ``servo_path`` the servo commands are the angles the
+        paths end each period at (over their limits: the env's ramp reaches them, the rate constraints hold)."""
+        problem = self.problem
+        n, nn = problem.n_steps, problem.n_node
         nodes = np.vstack([node0, w[: self.n_nodes_w].reshape(n, nn)])
-        return nodes, w[self.n_nodes_w :].reshape(n, self.problem.n_act)
+        acts = w[self.n_nodes_w : self.n_nodes_w + self.n_acts_w].reshape(n, problem.n_act).copy()
+        for i, ((c, _), top) in enumerate(zip(problem.servos, problem.servo_max(), strict=True)):
+            if problem.servo_path:
+                acts[:, problem.cols.index(c)] = np.clip(nodes[1:, problem.model.n_state + i] / top, -1.0, 1.0)
+        return nodes, acts
 
     def parameters(self, node0: np.ndarray, dist: np.ndarray | None = None) -> np.ndarray:
         n, nd = self.problem.n_steps, self.problem.model.disturbances.size
@@ -257,7 +342,7 @@ class ModelTranscription:
         nd = self.problem.model.disturbances.size
         nodes = [np.asarray(node0, float)]
         for k, a in enumerate(np.asarray(actions, float)):
-            step = self.step_first if k == 0 else self.step
+            step = self.step_first if k == 0 and not self.problem.servo_path else self.ramp_step
             out = step(nodes[-1], a, par[self.problem.n_node + nd * k : self.problem.n_node + nd * (k + 1)])
             nodes.append(np.array(out[0]).ravel())
         return np.array(nodes)
@@ -318,6 +403,7 @@ class ModelMPCPolicy:
         dt: float = 0.1,
         n_substeps: int = 2,
         config: Any = None,
+        servo_path: bool = False,
     ) -> None:
         from towfish_env.control.mpc import MPCConfig
 
@@ -330,6 +416,7 @@ class ModelMPCPolicy:
                 max_cpu_time=1e6,
             )  # fmt: skip
         self.config = config
+        self.servo_path = bool(servo_path)
         self.model = model
         self.actuators = next(iter(model.actuator_sets)) if actuators is None else actuators
         self.cols = list(model.check_actuators(self.actuators))
@@ -354,11 +441,13 @@ class ModelMPCPolicy:
         n_node = m.n_state + len(ModelProblem(m, self.params, self.limits, speed, 1, self.actuators).servos)
         s_mat = np.zeros((n_node, n_node))
         s_mat[: m.n_state, : m.n_state] = design.riccati
+        dt, n_sub = cfg.model_period(scale, speed), cfg.later_substeps(scale, speed)
+        alike = dt == cfg.dt and n_sub == cfg.n_substeps
         return ModelProblem(
-            m, self.params, self.limits, speed, cfg.horizon_at(scale, speed), self.actuators,
-            dt=cfg.model_period(scale, speed), n_substeps=cfg.later_substeps(scale, speed), first_dt=cfg.dt,
-            first_substeps=cfg.n_substeps, terminal=tuple(s_mat.ravel().tolist()) if cfg.terminal_cost else None,
-            stop_margin=cfg.rail_margin,
+            m, self.params, self.limits, speed, cfg.horizon_at(scale, speed), self.actuators, dt=dt,
+            n_substeps=n_sub, first_dt=None if alike else cfg.dt, first_substeps=None if alike else cfg.n_substeps,
+            terminal=tuple(s_mat.ravel().tolist()) if cfg.terminal_cost else None, stop_margin=cfg.rail_margin,
+            servo_path=self.servo_path,
         )  # fmt: skip
 
     def _transcription(self, speed: float) -> tuple[ModelTranscription, np.ndarray]:
@@ -381,7 +470,7 @@ class ModelMPCPolicy:
 
     @staticmethod
     def _later(tr: ModelTranscription, node: np.ndarray, a: np.ndarray) -> np.ndarray:
-        return np.array(tr.step(node, a, np.zeros(tr.problem.model.disturbances.size))[0]).ravel()
+        return np.array(tr.ramp_step(node, a, np.zeros(tr.problem.model.disturbances.size))[0]).ravel()
 
     def act(self, x: np.ndarray, speed: float, applied: np.ndarray | None = None) -> np.ndarray:
         """Env action (n_act,) from the physical state ``x`` (and applied inputs) at ``speed``."""
@@ -405,7 +494,7 @@ class ModelMPCPolicy:
         if not (np.all(np.isfinite(sol.actions)) and (sol.success or max(sol.violation.values()) < 1e-6)):
             self.failures += 1
             self._plans.pop(speed, None)
-            return np.clip(w0[tr.n_nodes_w : tr.n_nodes_w + self.n_act], -1.0, 1.0)
+            return np.clip(tr.unpack(w0, node0)[1][0], -1.0, 1.0)  # the guess's first action
         self._plans[speed] = (sol.nodes, sol.actions, sol.lam_w, sol.lam_g)
         return np.clip(sol.actions[0], -1.0, 1.0)
 

@@ -409,51 +409,78 @@ def solve_model_episode(
     solver_options: dict | None = None,
     n_substeps: int | None = None,
     check_replay: bool = True,
+    relax: bool = True,
 ) -> OptimumResult:
-    """J* of a deterministic episode of a model env (TowFish3D-v0): the NLP of
-    :class:`~towfish_env.control.model_mpc.ModelTranscription` on the env's model, from each warm start
-    (``warm``: name -> env action sequences (N, n_act), e.g. controllers' episodes; each simulated on the NLP's
-    own periods for a dynamically consistent guess), the best feasible optimum replayed in the env: J* = −Σ r of
-    the replay (checked against the NLP's objective within :data:`REPLAY_RTOL`; no stop touched). An achieved env
-    trajectory: an upper bound on the true optimum (IPOPT's local minimum). ``n_substeps``: the NLP's RK4
-    sub-steps per period (default the env's), the replay is always the env's."""
+    """J* of a deterministic episode of a model env (TowFish3D-v0) on the env's model through the model interface
+    (:class:`~towfish_env.control.model_mpc.ModelTranscription`), from each warm start (``warm``: name -> env
+    action sequences (N, n_act), e.g. controllers' episodes, each simulated on the NLP's own periods):
+
+    * ``relax``: the relaxation (``servo_path``: free servo angles at the RK4 stages inside the rate limit) from
+      each start; its minimum J_relax is a lower bound on every env trajectory off the stops if IPOPT's local
+      minimum is global. Its servo angles at the period ends, commanded in the env, give an env trajectory;
+    * the env problem (the servo ramp, corners rounded) from that projection and from each start.
+
+    J* = −Σ r of the best of these replayed in the env (each refused if the replay differs from its NLP's
+    objective by more than :data:`REPLAY_RTOL` or touches a stop; the projection's replay is its own). An achieved
+    env trajectory: an upper bound on the true optimum, J_relax ≤ optimum ≤ J*. ``n_substeps``: the NLP's RK4
+    sub-steps per period (default the env's); the replay is always the env's."""
     from towfish_env.control.model_mpc import ModelTranscription
 
     problem, node0, dist = model_problem(episode, n_substeps)
-    tr = ModelTranscription(problem, solver_options)
-    best, starts, total, iters, failures = None, {}, 0.0, 0, []
+    exact = ModelTranscription(problem, solver_options)
+    total, iters, starts, failures = 0.0, 0, {}, []
+    guesses: dict[str, np.ndarray] = {}
     tried: list[np.ndarray] = []
     for name, acts in warm.items():
         acts = np.asarray(acts, dtype=float).reshape(problem.n_steps, problem.n_act)
-        if any(np.allclose(acts, other, rtol=0.0, atol=1e-6) for other in tried):
-            continue  # the same start as one solved already
-        tried.append(acts)
-        sol = tr.solve(node0, tr.pack(tr.rollout(node0, acts, dist), acts), dist)
-        total += sol.solve_time
-        iters += sol.iterations
+        if not any(np.allclose(acts, other, rtol=0.0, atol=1e-6) for other in tried):
+            tried.append(acts)  # a start equal to one given already is solved once
+            guesses[name] = acts
+    candidates: list[tuple[str, np.ndarray, float]] = []  # (name, env actions, NLP objective or nan)
+    j_relax = None
+    if relax:
+        free = ModelTranscription(dataclasses.replace(problem, servo_path=True), solver_options)
+        best_relax = None
+        for name, acts in guesses.items():
+            sol = free.solve(node0, free.pack(exact.rollout(node0, acts, dist), acts), dist)
+            total, iters = total + sol.solve_time, iters + sol.iterations
+            if _feasible(sol):
+                starts[f"relax<-{name}"] = sol.objective
+                if best_relax is None or sol.objective < best_relax.objective:
+                    best_relax = sol
+            else:
+                failures.append(sol)
+        if best_relax is not None:
+            j_relax = best_relax.objective
+            candidates.append(("relax (projected)", best_relax.actions, math.nan))
+            guesses = {"relax": best_relax.actions, **guesses}
+    for name, acts in guesses.items():
+        sol = exact.solve(node0, exact.pack(exact.rollout(node0, acts, dist), acts), dist)
+        total, iters = total + sol.solve_time, iters + sol.iterations
         if _feasible(sol):
             starts[f"env<-{name}"] = sol.objective
-            if best is None or sol.objective < best.objective:
-                best = sol
+            candidates.append((f"env<-{name}", sol.actions, sol.objective))
         else:
             failures.append(sol)
+    best = None
+    for name, acts, objective in candidates:
+        ro = model_rollout(episode, actions=acts)
+        off = math.isfinite(objective) and abs(ro.cost - objective) > REPLAY_RTOL * abs(objective) + 1e-9
+        if check_replay and (ro.terminated or ro.stop_hits or off):
+            starts[f"{name} (replay refused: J={ro.cost:.6g}, NLP {objective:.6g})"] = math.nan
+            continue
+        starts[f"replay {name}"] = ro.cost
+        if best is None or ro.cost < best[2]:
+            best = (name, acts, ro.cost, objective)
     if best is None:
         worst = max(failures, key=lambda sol: max(sol.violation.values())) if failures else None
-        status = "no warm start given" if worst is None else f"IPOPT: {worst.status}, violations {worst.violation}"
+        status = "no start" if worst is None else f"IPOPT: {worst.status}, violations {worst.violation}"
         raise InfeasibleEpisodeError(f"episode {episode.name()}: no start converged inside the limits ({status})")
-    j_star = best.objective
-    if check_replay:
-        ro = model_rollout(episode, actions=best.actions)
-        j_star = ro.cost
-        off = abs(ro.cost - best.objective) > REPLAY_RTOL * abs(best.objective) + 1e-9
-        if ro.terminated or ro.stop_hits or off:
-            raise RuntimeError(
-                f"episode {episode.name()}: replaying the optimal actions gives J={ro.cost:.6g} "
-                f"(terminated={ro.terminated}, stop hits={ro.stop_hits}) but the NLP says {best.objective:.6g}"
-            )
+    name, acts, j_star, j_nlp = best
+    nodes = exact.rollout(node0, acts, dist)
     names = [problem.model.inputs.names[c] for c in problem.cols]
-    active = {f"{n} limit": float(np.mean(np.abs(best.actions[:, j]) >= 1 - 1e-4)) for j, n in enumerate(names)}
+    active = {f"{n} limit": float(np.mean(np.abs(acts[:, j]) >= 1 - 1e-4)) for j, n in enumerate(names)}
     return OptimumResult(
-        episode=episode, j_star=j_star, j_nlp=best.objective, j_relax=None, actions=best.actions, nodes=best.nodes,
+        episode=episode, j_star=j_star, j_nlp=j_nlp, j_relax=j_relax, actions=acts, nodes=nodes,
         solve_time=total, iterations=iters, starts=starts, active=active,
     )  # fmt: skip
