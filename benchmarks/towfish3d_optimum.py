@@ -110,7 +110,8 @@ def run_case(label: str, speed: float, steps: int, fine: bool) -> dict:
         return row
     row.update(j_star=opt.j_star, j_nlp=opt.j_nlp, jstar_cpu_s=time.process_time() - t0, jstar_iter=opt.iterations)
     row.update(j_relax=opt.j_relax, gap_relax_pct=100.0 * opt.gap if opt.gap is not None else math.nan)
-    row["jstar_start"] = min(opt.starts, key=opt.starts.get)
+    replays = {k: v for k, v in opt.starts.items() if k.startswith("replay ") and math.isfinite(v)}
+    row["jstar_start"] = min(replays, key=replays.get).removeprefix("replay ")
     row["jstar_starts"] = "; ".join(f"{k} {v:.6g}" for k, v in opt.starts.items())
     row["active"] = ", ".join(f"{k} {100 * v:.1f} %" for k, v in opt.active.items() if v > 0) or "-"
     for name in CONTROLLERS:

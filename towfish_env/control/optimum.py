@@ -460,6 +460,8 @@ def solve_model_episode(
         if _feasible(sol):
             starts[f"env<-{name}"] = sol.objective
             candidates.append((f"env<-{name}", sol.actions, sol.objective))
+            if name == "relax" and sol.objective <= j_relax * (1.0 + 0.01):
+                break  # within 1 % of the relaxation: no other start can gain more than that
         else:
             failures.append(sol)
     best = None
