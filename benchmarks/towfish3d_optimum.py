@@ -84,7 +84,7 @@ def controller(name: str, speed: float):
 
 def run_case(label: str, speed: float, steps: int, fine: bool) -> dict:
     ep = episode(label, speed, steps)
-    row: dict = {"case": label, "speed": speed, "steps": steps}
+    row: dict = {"case": label, "speed": speed, "steps": steps, "load": load_average()}
     warm = {}
     for name in CONTROLLERS:
         policy = controller(name, speed)
@@ -142,7 +142,9 @@ def write_table(rows: list[dict], out: Path, command: str, loads: list[str]) -> 
             return f"{v:.4f}" if abs(v) < 1e4 else f"{v:.4g}"
         return str(v)
 
-    lines = [f"Command: `{command}`", "", f"Load average (`uptime`) at start / end: {loads[0]} / {loads[-1]}", ""]
+    lines = [f"Command: `{command}`", "", f"Load average (`uptime`) of this run, start / end: {loads[0]} / {loads[1]}"]
+    lines += ["(a case read from the cache keeps its own in the csv's `load`, where recorded; CPU: the process's)"]
+    lines += [""]
     lines += ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     lines += ["| " + " | ".join(fmt(r.get(c, "")) for c in cols) + " |" for r in rows]
     out.with_suffix(".md").write_text("\n".join(lines) + "\n")
@@ -179,8 +181,9 @@ def main() -> None:
                   f"{r['J/J*[lqr3d:all]']:.4f} coupled {r['J/J*[lqr3d:all:coupled]']:.4f}", flush=True)  # fmt: skip
     loads.append(load_average())
     command = "nice python -u benchmarks/towfish3d_optimum.py " + " ".join(
-        [f"--steps {args.steps}", *(["--fine"] if args.fine else []), "--write"]
-    )
+        [f"--steps {args.steps}", "--speeds", *map(str, args.speeds), "--cases", *args.cases,
+         *(["--fine"] if args.fine else []), "--write"]
+    )  # fmt: skip
     if args.write:
         write_table(rows, args.out, command, loads)
         print(f"wrote {args.out}.csv/.md")
