@@ -180,8 +180,16 @@ def test_mpc_on_the_6dof_model_beats_the_lqr_on_a_short_yaw_roll_start() -> None
 
     ep = Episode(speed=3.0, actuators="all", env_kwargs={"kick_rate": 0.0}, max_steps=20, env_id="TowFish3D-v0",
                  reset_options={"initial_yaw_deg": 15.0, "initial_roll_deg": 10.0})  # fmt: skip
-    cfg = MPCConfig(horizon=15, substep_budget=None, n_substeps=2, model_substeps=2, step_time_units=0.0)
+    cfg = MPCConfig(
+        horizon=15,
+        substep_budget=None,
+        n_substeps=2,
+        model_substeps=2,
+        step_time_units=0.0,
+        max_cpu_time=60.0,
+        max_iter=300,  # the defaults (2 CPU s, 60 iterations) cut the first solves of the transient short
+    )
     mpc = ModelMPCPolicy(TOWFISH3D, "all", config=cfg, servo_path=True)
     ro = model_rollout(ep, mpc)
-    assert mpc.failures == 0 and not ro.terminated and ro.stop_hits == 0
+    assert mpc.failures == 0 and not ro.terminated and ro.stop_hits == 0, mpc.failure_status
     assert ro.cost < model_rollout(ep, LQR3DPolicy("all")).cost

@@ -430,6 +430,8 @@ class ModelMPCPolicy:
         self.solve_cpu: list[float] = []
         self.iterations: list[int] = []
         self.failures = 0
+        self.failure_status: list[str] = []
+        """IPOPT's return status of each failed solve."""
 
     def problem(self, speed: float) -> ModelProblem:
         """The horizon problem at ``speed`` (m/s)."""
@@ -493,6 +495,7 @@ class ModelMPCPolicy:
         self.iterations.append(sol.iterations)
         if not (np.all(np.isfinite(sol.actions)) and (sol.success or max(sol.violation.values()) < 1e-6)):
             self.failures += 1
+            self.failure_status.append(sol.status)
             self._plans.pop(speed, None)
             return np.clip(tr.unpack(w0, node0)[1][0], -1.0, 1.0)  # the guess's first action
         self._plans[speed] = (sol.nodes, sol.actions, sol.lam_w, sol.lam_g)
