@@ -61,6 +61,7 @@ from towfish_agents.common.config_sections import (
     Count,
     EnvConfig,
     Gamma,
+    IntegralObsConfig,
     NormalizeConfig,
     PolicyKwargs,
     PretrainConfig,
@@ -83,6 +84,7 @@ __all__ = [
     "ZOO_KEYS",
     "ConfigError",
     "EnvConfig",
+    "IntegralObsConfig",
     "NormalizeConfig",
     "PPOConfig",  # noqa: F822
     "PolicyKwargs",
@@ -149,6 +151,7 @@ class TrainConfig(_Strict):
     policy_kwargs: Annotated[PolicyKwargs | None, BeforeValidator(_parse_zoo_string)] = None
     env: EnvConfig = Field(default_factory=EnvConfig)
     residual: ResidualConfig | None = None
+    integral_obs: IntegralObsConfig | None = None
     pretrain: PretrainConfig | None = None
     randomize: bool | dict[str, tuple[float, float]] = Field(
         default=False,
@@ -275,6 +278,8 @@ class TrainConfig(_Strict):
                 raise ValueError("pretrain runs its expert on TowFish-v0; it does not take waves")
             if self.randomize is not False:
                 raise ValueError("pretrain runs its expert on TowFish-v0; it does not take randomize")
+            if self.integral_obs is not None:
+                raise ValueError("pretrain clones the expert on the raw observation; it does not take integral_obs")
         return self
 
     def waves_kwargs(self) -> dict[str, Any]:
@@ -287,7 +292,7 @@ class TrainConfig(_Strict):
         """The env id and ``gym.make`` kwargs this config trains on (see :func:`training_env`)."""
         return training_env(self.to_yaml_dict())
 
-    @field_validator("normalize", "residual", "pretrain", mode="before")
+    @field_validator("normalize", "residual", "integral_obs", "pretrain", mode="before")
     @classmethod
     def _normalize_forms(cls, value: Any) -> Any:
         value = _parse_zoo_string(value) if isinstance(value, str) else value

@@ -1,7 +1,8 @@
 """The sections of a training config and its scalar types: pydantic models checked before anything runs.
 
 ``policy_kwargs`` (:class:`PolicyKwargs`, also in the zoo's string form ``"dict(net_arch=[64, 64])"``),
-``normalize`` (:class:`NormalizeConfig`), ``residual`` (:class:`ResidualConfig`) and ``env``
+``normalize`` (:class:`NormalizeConfig`), ``residual`` (:class:`ResidualConfig`), ``integral_obs``
+(:class:`IntegralObsConfig`) and ``env``
 (:class:`EnvConfig`), and the YAML-tolerant scalar types (``Count``, ``Real``, ``Schedule``, ``Gamma``)
 that :class:`towfish_agents.training.config.TrainConfig` and the per-algorithm hyperparameters use.
 ``towfish_agents.training.config`` re-exports the public names.
@@ -26,6 +27,7 @@ __all__ = [
     "Count",
     "EnvConfig",
     "Gamma",
+    "IntegralObsConfig",
     "NormalizeConfig",
     "PolicyKwargs",
     "PretrainConfig",
@@ -185,6 +187,19 @@ class ResidualConfig(_Strict):
         if value not in VARIANTS:
             raise ValueError(f"must be one of {list(VARIANTS)} (LQRPolicy variants), got {value!r}")
         return value
+
+
+class IntegralObsConfig(_Strict):
+    """``integral_obs:``: append the clamped integrals of the pitch and depth errors to the observation.
+
+    The training and model-selection envs are wrapped in
+    :class:`towfish_agents.common.integral_obs.IntegralObservation` (two more observation entries:
+    ∫ θ dt in rad·s and ∫ b3 / l dt in s, clipped to ± the limits); a trained agent replays it as a
+    stateful policy on the raw observation. ``integral_obs: true`` means the defaults below.
+    """
+
+    pitch_limit: Annotated[Real, Field(gt=0.0, le=1000.0)] = Field(default=0.5, description="bound on ∫θ dt (rad·s)")
+    depth_limit: Annotated[Real, Field(gt=0.0, le=1000.0)] = Field(default=2.0, description="bound on ∫b3/l dt (s)")
 
 
 PRETRAIN_SEED_END = 10_000

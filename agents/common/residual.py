@@ -64,15 +64,21 @@ class ResidualVecEnv(VecEnvWrapper):
     :param base: a controller with SB3's batched ``predict(obs) -> (actions, state)`` on raw
         observations (:func:`base_controller`).
     :param scale: the residual's authority, as a fraction of the full action range.
+    :param base_obs: the controller sees the first ``base_obs`` observation entries (None: all), e.g. the
+        env's own observation without the integrals :mod:`towfish_agents.common.integral_obs` appends.
 
     ``last_base_action`` holds the controller's part of the last action sent (for diagnostics).
     """
 
-    def __init__(self, venv: VecEnv, base: Any, scale: float) -> None:
+    def __init__(self, venv: VecEnv, base: Any, scale: float, base_obs: int | None = None) -> None:
         if not scale > 0:
             raise ValueError(f"scale must be > 0, got {scale!r}")
+        n_obs = venv.observation_space.shape[0]
+        if base_obs is not None and not 1 <= base_obs <= n_obs:
+            raise ValueError(f"base_obs must be in [1, {n_obs}] (the observation's length), got {base_obs!r}")
         super().__init__(venv)
         self.base = base
+        self.base_obs = base_obs
         self.scale = float(scale)
         self._obs: np.ndarray | None = None
         self.last_base_action: np.ndarray | None = None
@@ -84,7 +90,8 @@ class ResidualVecEnv(VecEnvWrapper):
     def step_async(self, actions: np.ndarray) -> None:
         if self._obs is None:
             raise RuntimeError("ResidualVecEnv: call reset() before step()")
-        self.last_base_action, _ = self.base.predict(self._obs)
+        obs = self._obs if self.base_obs is None else self._obs[..., : self.base_obs]
+        self.last_base_action, _ = self.base.predict(obs)
         self.venv.step_async(residual_action(self.last_base_action, actions, self.scale))
 
     def step_wait(self) -> VecEnvStepReturn:
@@ -95,9 +102,9 @@ class ResidualVecEnv(VecEnvWrapper):
         return obs, rewards, dones, infos
 
 
-def wrap_residual(venv: VecEnv, residual: Any, env_kwargs: dict[str, Any]) -> VecEnv:
+def wrap_residual(venv: VecEnv, residual: Any, env_kwargs: dict[str, Any], base_obs: int | None = None) -> VecEnv:
     """``venv`` wrapped in :class:`ResidualVecEnv` as a config's ``residual`` section asks (None: unchanged)."""
     if residual is None:
         return venv
     base = base_controller(env_kwargs, residual.controller, residual.variant)
-    return ResidualVecEnv(venv, base, residual.scale)
+    return ResidualVecEnv(venv, base, residual.scale, base_obs=base_obs)

@@ -64,6 +64,7 @@ class TrainedPolicy:
         residual_scale: float | None = None,
         stats_path: Path | None = None,
         env: tuple[str, dict[str, Any]] | None = None,
+        integral: Any = None,
     ) -> None:
         if (base is None) != (residual_scale is None):
             raise ValueError("a residual policy needs both base and residual_scale")
@@ -82,6 +83,8 @@ class TrainedPolicy:
         self._clip = float(clip_obs)
         self.base = base
         self.residual_scale = residual_scale
+        self.integral = integral
+        self.stateful = integral is not None  # the error integrals are a per-episode state (rollout passes it)
         from towfish_agents.common.config import training_env  # lazy: pydantic only once a run is loaded
 
         self.env_id, self.train_env_kwargs = training_env(config) if env is None else env
@@ -150,20 +153,32 @@ class TrainedPolicy:
         deterministic: bool = True,
     ) -> tuple[np.ndarray, None]:
         """Action in [-1, 1] for a raw observation (n_obs,) or a batch (n, n_obs) of the env it was
-        trained on (TowFish-v0: 9 values); SB3's signature."""
+        trained on (TowFish-v0: 9 values); SB3's signature.
+
+        An agent trained with ``integral_obs`` is stateful (``stateful``): ``state`` is the (n, 2)
+        error integral ξ of :class:`towfish_agents.common.integral_obs.IntegralState` returned by the
+        previous call, ``episode_start`` zeroes it per row (None and None: a fresh episode), and the
+        next state is returned; the network sees the observation with ξ appended, as in training."""
         obs = np.asarray(obs)
-        n_obs = self.model.observation_space.shape[0]
+        n_net = self.model.observation_space.shape[0]
+        n_obs = n_net - 2 if self.integral is not None else n_net
         if obs.shape[-1:] != (n_obs,) or obs.ndim not in (1, 2):
             raise ValueError(f"obs must have shape ({n_obs},) or (n, {n_obs}) (raw env observation), got {obs.shape}")
+        next_state = None
+        net_obs = obs
+        if self.integral is not None:
+            net_obs, next_state = self.integral.augment(obs, state, episode_start)
+            if obs.ndim == 1:
+                next_state = next_state[0]
         if deterministic:
-            action = self.network_action(obs)
+            action = self.network_action(net_obs)
         else:
-            action, _ = self.model.predict(self.normalize_obs(obs), deterministic=False)
+            action, _ = self.model.predict(self.normalize_obs(net_obs), deterministic=False)
         if self.base is not None:  # the env action of towfish_agents.common.residual.ResidualVecEnv
             from towfish_agents.common.residual import residual_action
 
-            return residual_action(self.base.predict(obs)[0], action, self.residual_scale), None
-        return np.asarray(action, dtype=np.float32), None
+            return residual_action(self.base.predict(obs)[0], action, self.residual_scale), next_state
+        return np.asarray(action, dtype=np.float32), next_state
 
     def __repr__(self) -> str:
         model = self.model_path.name
@@ -297,9 +312,12 @@ def load_trained(run_dir: str | Path, which: Literal["best", "final"] = "best") 
     # across Python/SB3 versions (rl-zoo's enjoy.py does the same).
     custom = {"learning_rate": 0.0, "lr_schedule": lambda _: 0.0, "clip_range": lambda _: 0.0}
     model = algo.load(model_path, device="cpu", custom_objects=custom)
+    integral = _integral_state(config)
     residual = config.get("residual")
     if not residual:
-        return TrainedPolicy(model, config, run_dir.name, model_path, *stats, stats_path=stats_path, env=env)
+        return TrainedPolicy(
+            model, config, run_dir.name, model_path, *stats, stats_path=stats_path, env=env, integral=integral
+        )
     from towfish_agents.common.config import ResidualConfig
     from towfish_agents.common.residual import base_controller
 
@@ -319,7 +337,29 @@ def load_trained(run_dir: str | Path, which: Literal["best", "final"] = "best") 
         residual_scale=residual.scale,
         stats_path=stats_path,
         env=env,
+        integral=integral,
     )
+
+
+def _integral_state(config: dict[str, Any]) -> Any:
+    """The :class:`IntegralState` of a config's ``integral_obs`` section (None without one), with the env's dt."""
+    section = config.get("integral_obs")
+    if not section:
+        return None
+    from towfish_agents.common.config import IntegralObsConfig
+    from towfish_agents.common.integral_obs import IntegralState
+
+    limits = IntegralObsConfig.model_validate({} if section is True else section)
+    dt = (config.get("env") or {}).get("dt") or _default_dt()
+    return IntegralState(dt, **limits.model_dump())
+
+
+def _default_dt() -> float:
+    import inspect
+
+    from towfish_env.envs.towfish_v0 import TowFishEnv
+
+    return float(inspect.signature(TowFishEnv.__init__).parameters["dt"].default)
 
 
 def _provenance_env(run_dir: Path) -> tuple[str, dict[str, Any]] | None:

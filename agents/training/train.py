@@ -79,7 +79,8 @@ def make_train_env(cfg: TrainConfig, seed: int, monitor_dir: str | None = None, 
     import towfish_env  # noqa: F401  (registers TowFish-v0)
     from towfish_agents.common.residual import wrap_residual
 
-    if cfg.env_id == "TowFish-v0" and cfg.n_envs > 1:  # natively batched: one compiled call steps all envs
+    wrapper = integral_wrapper(cfg)
+    if cfg.env_id == "TowFish-v0" and cfg.n_envs > 1 and not wrapper:  # natively batched: one compiled call
         from towfish_agents.common.vec_env import TowFishSB3VecEnv
 
         venv = TowFishSB3VecEnv(
@@ -90,7 +91,7 @@ def make_train_env(cfg: TrainConfig, seed: int, monitor_dir: str | None = None, 
             **cfg.env_kwargs(),
         )
         venv.seed(seed)
-        return wrap_residual(venv, cfg.residual, cfg.env_kwargs())
+        return wrap_residual(venv, cfg.residual, cfg.env_kwargs(), base_obs=_base_obs(venv, cfg))
     # DummyVecEnv: the env step is a few microseconds of compiled code, far below the cost of
     # inter-process communication, and the machine has only 2 cores.
     # Any other env (a seeded sea, coefficients drawn per episode, ...): single envs, each seeded.
@@ -102,8 +103,27 @@ def make_train_env(cfg: TrainConfig, seed: int, monitor_dir: str | None = None, 
         monitor_dir=monitor_dir,
         monitor_kwargs={"override_existing": not append_monitor},
         vec_env_cls=DummyVecEnv,
+        **wrapper,
     )
-    return wrap_residual(venv, cfg.residual, cfg.env_kwargs())
+    return wrap_residual(venv, cfg.residual, cfg.env_kwargs(), base_obs=_base_obs(venv, cfg))
+
+
+def integral_wrapper(cfg: TrainConfig) -> dict[str, Any]:
+    """``make_vec_env``'s ``wrapper_class``/``wrapper_kwargs`` for an ``integral_obs`` section (empty without one).
+
+    The wrapper goes inside the Monitor's view of the env and below the residual and VecNormalize:
+    the residual's LQR sees the raw observation (the first 9 entries), the network all of them.
+    """
+    if cfg.integral_obs is None:
+        return {}
+    from towfish_agents.common.integral_obs import IntegralObservation
+
+    return {"wrapper_class": IntegralObservation, "wrapper_kwargs": cfg.integral_obs.model_dump()}
+
+
+def _base_obs(venv, cfg: TrainConfig) -> int:
+    """How many leading observation entries the residual's controller sees: the env's own (not ξ)."""
+    return venv.observation_space.shape[0] - (2 if cfg.integral_obs is not None else 0)
 
 
 def normalize_env(venv, cfg: TrainConfig, *, training: bool = True):
@@ -132,8 +152,9 @@ def make_eval_env(cfg: TrainConfig):
     from towfish_agents.common.residual import wrap_residual
 
     env_kwargs = {**cfg.env_kwargs(), **cfg.eval_extra_kwargs()}
-    venv = make_vec_env(cfg.eval_env(), n_envs=1, seed=cfg.eval_seed, env_kwargs=env_kwargs)
-    return normalize_env(wrap_residual(venv, cfg.residual, cfg.env_kwargs()), cfg, training=False)
+    venv = make_vec_env(cfg.eval_env(), n_envs=1, seed=cfg.eval_seed, env_kwargs=env_kwargs, **integral_wrapper(cfg))
+    residual = wrap_residual(venv, cfg.residual, cfg.env_kwargs(), base_obs=_base_obs(venv, cfg))
+    return normalize_env(residual, cfg, training=False)
 
 
 # ---------------------------------------------------------------------------------------------

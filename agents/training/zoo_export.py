@@ -77,6 +77,8 @@ def zoo_hyperparams(cfg: TrainConfig) -> dict[str, Any]:
                 continue
             value = _py(dict(value)) if isinstance(value, dict) else value
         out[key] = value
+    if cfg.integral_obs is not None:  # the zoo's own form: a list of {wrapper class path: its kwargs}
+        out["env_wrapper"] = [{"towfish_agents.common.integral_obs.IntegralObservation": cfg.integral_obs.model_dump()}]
     return {ENV_ID: out}
 
 
