@@ -274,3 +274,23 @@ def test_residual_base_sees_the_raw_observation():
     env.step(np.zeros((1, 2), dtype=np.float32))
     np.testing.assert_array_equal(env.last_base_action, base.predict(obs[:, :9])[0])
     env.close()
+
+
+@pytest.mark.slow
+def test_shipping_keeps_the_integral_state(run, tmp_path):
+    """A shipped copy (agents/pretrained form) is the same stateful policy."""
+    from towfish_agents.common.trained import load_trained, ship_pretrained
+
+    shipped = load_trained(ship_pretrained(run, "integral_smoke", root=tmp_path))
+    original = load_trained(run)
+    assert shipped.stateful
+    obs = (0.05 * np.random.default_rng(1).standard_normal((30, 3, 9))).astype(np.float32)
+    states = [None, None]
+    for k, batch in enumerate(obs):
+        start = np.full(3, k == 0)
+        (a0, states[0]), (a1, states[1]) = (
+            p.predict(batch, state=s, episode_start=start) for p, s in zip((original, shipped), states, strict=True)
+        )
+        np.testing.assert_array_equal(a0, a1)
+        np.testing.assert_array_equal(states[0], states[1])
+    assert np.abs(states[0]).max() > 0

@@ -423,7 +423,7 @@ def ship_pretrained(run_dir: str | Path, name: str, which: str = "best", root: P
     if (dest / stats_name).is_file():
         stamp_pair(dest / model_name, dest / stats_name)
     shipped = load_trained(dest, which=kind)
-    n_obs = original.model.observation_space.shape[0]
+    n_obs = original.model.observation_space.shape[0] - (0 if original.integral is None else 2)  # raw env obs
     probe = (0.1 * np.random.default_rng(0).standard_normal((64, n_obs))).astype(np.float32)
     with torch.no_grad():
         same = np.array_equal(original.predict(probe)[0], shipped.predict(probe)[0])
