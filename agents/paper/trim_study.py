@@ -138,16 +138,27 @@ def _biases() -> dict[str, dict[str, float]]:
     return each
 
 
-def steady_table(steps: int) -> list[str]:
-    """Steady pitch/depth error of the static LQR and the LQI under each documented bias."""
+def steady_table(steps: int, learned: tuple[str, ...] = ()) -> list[str]:
+    """Steady pitch/depth error of the static LQR and the LQI under each documented bias.
+
+    ``learned``: policy specs (``pretrained:<name>``, a run folder) of learned agents to add as columns,
+    on their own actuator set (instead of the fins-only LQI column).
+    """
     from towfish_env.control.lqr import LQRPolicy
 
     params, limits = v1_params(), v1_limits()
     pols = {
         "LQR both": (LQRPolicy("both", "lowgain", params, limits), "both"),
         "LQI both": (lqi("both"), "both"),
-        "LQI fins": (lqi("fins"), "fins"),
     }
+    if learned:
+        from towfish_agents.evaluation.specs import resolve_policy
+
+        for spec in learned:
+            pol = resolve_policy(spec)
+            pols[spec] = (pol, pol.actuators)
+    else:
+        pols["LQI fins"] = (lqi("fins"), "fins")
     rows = [
         "| bias | V̄ (m/s) | " + " | ".join(f"{n}: θ (deg), b3 (cm), mean abs fin (deg)" for n in pols) + " |",
         "|---|---|" + "---|" * len(pols),
@@ -302,11 +313,14 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--kick-std", type=float, default=20.0, help="kick amplitude std (deg/s; rate 0.5/s)")
     parser.add_argument("--speeds", type=float, nargs="+", default=list(GOAL_SPEEDS))
+    parser.add_argument(
+        "--learned", nargs="+", default=[], help="learned policy specs added to the steady table (e.g. pretrained:NAME)"
+    )
     parser.add_argument("--cg", type=float, default=None, help="CG offset (m) of the kick table (default 0.004)")
     args = parser.parse_args(argv)
     t0 = time.time()
     sections = {
-        "steady": lambda: steady_table(args.steps),
+        "steady": lambda: steady_table(args.steps, tuple(args.learned)),
         "kicks": lambda: kick_table(args.steps, args.seeds, 0.5, args.kick_std, tuple(args.speeds), args.cg),
         "windup": lambda: windup_table(min(args.steps, 300)),
         "weights": weight_table,
