@@ -294,3 +294,15 @@ def test_shipping_keeps_the_integral_state(run, tmp_path):
         np.testing.assert_array_equal(a0, a1)
         np.testing.assert_array_equal(states[0], states[1])
     assert np.abs(states[0]).max() > 0
+
+
+@pytest.mark.slow
+def test_trim_study_steady_table_takes_a_learned_agent():
+    """The shipped integral-observation agent runs through the steady-error table as a stateful policy."""
+    from towfish_agents.paper.trim_study import steady_table
+
+    rows = steady_table(20, ("pretrained:ppo_residual_integral_bias",))
+    assert "pretrained:ppo_residual_integral_bias: θ (deg)" in rows[0] and "LQI fins" not in rows[0]
+    body = [r.split(" | ") for r in rows[2:] if r.startswith("| cg_offset_x=+0.004 | 0.5")]
+    (cells,) = body
+    assert cells[2] != cells[4]  # the agent's column is its own episode, not the LQR's
