@@ -34,7 +34,7 @@ import numpy as np
 from towfish_env.control.model_mpc import ModelMPCPolicy
 from towfish_env.control.mpc import MPCConfig
 from towfish_env.control.optimum import Episode, InfeasibleEpisodeError, model_rollout, solve_model_episode
-from towfish_env.models.towfish3d import TOWFISH3D, LQR3DPolicy
+from towfish_env.models.towfish3d import TOWFISH3D, LQR3DPolicy, mpc3d_config
 
 ROOT = Path(__file__).resolve().parents[1]
 SPEEDS = (0.5, 3.0)
@@ -62,18 +62,9 @@ def episode(label: str, speed: float, steps: int) -> Episode:
     )  # fmt: skip
 
 
-MPC_HORIZON_S = 1.5
-"""The MPC's horizon (s) at 3 m/s (15 periods); at lower speeds it grows as l/V̄ within the 40-sub-step budget."""
-
-
 def mpc_config(speed: float) -> MPCConfig:
-    """Every model step one env period (the servo-path relaxation needs them alike), RK4 sub-steps by MPCConfig's
-    rule (2 at 3 m/s, 1 at 0.5 m/s), 15 periods at 3 m/s and as many as the 40-sub-step budget allows below."""
-    base = MPCConfig(step_time_units=0.0)
-    scale = type("Length", (), {"length": TOWFISH3D.default_params().longitudinal.length})()
-    n_sub = base.later_substeps(scale, speed)
-    horizon = min(40 // n_sub, max(15, round(MPC_HORIZON_S * 3.0 / speed / 0.1)))
-    return MPCConfig(horizon=horizon, substep_budget=None, n_substeps=n_sub, model_substeps=n_sub, step_time_units=0.0)
+    """The MPC's config at ``speed``: :func:`towfish_env.models.towfish3d.mpc3d_config` (also the ``mpc3d`` spec's)."""
+    return mpc3d_config(speed)
 
 
 def controller(name: str, speed: float):

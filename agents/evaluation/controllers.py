@@ -259,6 +259,21 @@ def make_lqr3d(actuators: str = "lateral", design: str | None = None, *, params:
     return LQR3DPolicy(actuators, coupled=design == "coupled", params=params, limits=limits)
 
 
+def make_mpc3d(actuators: str = "all", *, params: Any = None, limits: Any = None) -> Any:
+    """``mpc3d[:<actuators>]``: the 6-DOF MPC (:func:`towfish_env.models.towfish3d.mpc3d_policy`, the MPC of
+    ``benchmarks/towfish3d_optimum.py``) for TowFish3D-v0 only, as ``lqr3d``."""
+    from towfish_env.models.towfish3d import TOWFISH3D, mpc3d_policy
+    from towfish_env.physics.dynamics3d_params import TowFish3DLimits, TowFish3DParams
+
+    if actuators not in TOWFISH3D.actuator_sets:
+        raise ValueError(f"mpc3d: actuators {actuators!r} not in {tuple(TOWFISH3D.actuator_sets)}")
+    if params is not None and not isinstance(params, TowFish3DParams):
+        raise ValueError(f"mpc3d drives TowFish3D-v0 only (TowFish3DParams), got params of {type(params).__name__}")
+    if limits is not None and not isinstance(limits, TowFish3DLimits):
+        raise ValueError(f"mpc3d drives TowFish3D-v0 only (TowFish3DLimits), got limits of {type(limits).__name__}")
+    return mpc3d_policy(actuators, params=params, limits=limits)
+
+
 def _spec_label(spec: str, policy: Any) -> str:
     return spec
 
@@ -283,4 +298,9 @@ _LQR3D_FORM = (
     "the independent lateral and longitudinal LQRs, gain-scheduled over speed; 'all:coupled' the full-state LQR)"
 )
 register("lqr3d", make_lqr3d, "lqr", form=_LQR3D_FORM)
+_MPC3D_FORM = (
+    "'mpc3d[:<actuators>]' (TowFish3D-v0 only; actuators as lqr3d, default all: the nonlinear MPC on the 6-DOF "
+    "model with the servo-path relaxation, ~2 s CPU per step)"
+)
+register("mpc3d", make_mpc3d, "mpc", form=_MPC3D_FORM)
 register("pretrained", make_pretrained, "learned", label=_spec_label, form="'pretrained:<name>' (a shipped agent)")

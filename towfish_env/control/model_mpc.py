@@ -391,7 +391,9 @@ class ModelMPCPolicy:
     ``config``: horizon, step lengths, sub-steps and IPOPT settings (:class:`~towfish_env.control.mpc.MPCConfig`,
     the longitudinal MPC's rules: the env's period first, then steps of ``step_time_units`` l/V̄ within the
     sub-step budget). Without it, ``horizon`` steps of ``dt`` with ``n_substeps`` RK4 sub-steps each. The terminal
-    cost is the sampled-data LQR's Riccati matrix on x̃ (:func:`~towfish_env.control.lqr_design.lqr_design`)."""
+    cost is the sampled-data LQR's Riccati matrix on x̃ (:func:`~towfish_env.control.lqr_design.lqr_design`).
+    ``config_at``: ``speed -> MPCConfig`` for the horizon problem at each speed (a per-speed horizon and sub-steps,
+    :func:`towfish_env.models.towfish3d.mpc3d_config`); the env period and warm-start match stay ``config``'s."""
 
     def __init__(
         self,
@@ -404,6 +406,7 @@ class ModelMPCPolicy:
         n_substeps: int = 2,
         config: Any = None,
         servo_path: bool = False,
+        config_at: Any = None,
     ) -> None:
         from towfish_env.control.mpc import MPCConfig
 
@@ -416,6 +419,7 @@ class ModelMPCPolicy:
                 max_cpu_time=1e6,
             )  # fmt: skip
         self.config = config
+        self.config_at = config_at
         self.servo_path = bool(servo_path)
         self.model = model
         self.actuators = next(iter(model.actuator_sets)) if actuators is None else actuators
@@ -427,17 +431,23 @@ class ModelMPCPolicy:
         self._scale = model.action_scale(self.limits, self.actuators)
         self._problems: dict[float, tuple[ModelTranscription, np.ndarray]] = {}
         self._plans: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
+        self.solve_times: list[float] = []
+        """Wall-clock seconds of each step's solve."""
         self.solve_cpu: list[float] = []
         self.iterations: list[int] = []
         self.failures = 0
         self.failure_status: list[str] = []
         """IPOPT's return status of each failed solve."""
 
+    def config_for(self, speed: float) -> Any:
+        """The :class:`~towfish_env.control.mpc.MPCConfig` of the horizon problem at ``speed``."""
+        return self.config if self.config_at is None else self.config_at(speed)
+
     def problem(self, speed: float) -> ModelProblem:
         """The horizon problem at ``speed`` (m/s)."""
         import types
 
-        cfg, m = self.config, self.model
+        cfg, m = self.config_for(speed), self.model
         scale = types.SimpleNamespace(length=float(m.time_scale(self.params, speed)) * speed)  # l of t_s = l/V̄
         design = lqr_design(self.params, speed, self.actuators, dt=cfg.dt, model=m)
         n_node = m.n_state + len(ModelProblem(m, self.params, self.limits, speed, 1, self.actuators).servos)
@@ -454,9 +464,9 @@ class ModelMPCPolicy:
 
     def _transcription(self, speed: float) -> tuple[ModelTranscription, np.ndarray]:
         if speed not in self._problems:
-            problem = self.problem(speed)
-            design = lqr_design(self.params, speed, self.actuators, dt=self.config.dt, model=self.model)
-            self._problems[speed] = (ModelTranscription(problem, self.config.solver_options()), design.gain)
+            problem, cfg = self.problem(speed), self.config_for(speed)
+            design = lqr_design(self.params, speed, self.actuators, dt=cfg.dt, model=self.model)
+            self._problems[speed] = (ModelTranscription(problem, cfg.solver_options()), design.gain)
         return self._problems[speed]
 
     def _cold_guess(self, tr: ModelTranscription, gain: np.ndarray, node0: np.ndarray) -> np.ndarray:
@@ -489,8 +499,9 @@ class ModelMPCPolicy:
             w0 = tr.pack(nodes, acts)
         else:
             w0 = self._cold_guess(tr, gain, node0)
-        c0 = time.thread_time()
+        t0, c0 = time.perf_counter(), time.thread_time()
         sol = tr.solve(node0, w0, None, lam_w, lam_g)
+        self.solve_times.append(time.perf_counter() - t0)
         self.solve_cpu.append(time.thread_time() - c0)
         self.iterations.append(sol.iterations)
         if not (np.all(np.isfinite(sol.actions)) and (sol.success or max(sol.violation.values()) < 1e-6)):
@@ -516,3 +527,11 @@ class ModelMPCPolicy:
     def reset_episodes(self) -> None:
         """Forget the warm starts (the episode loop calls this before a batch of episodes)."""
         self._plans.clear()
+
+    def reset_stats(self) -> None:
+        """Zero the solve statistics (``failures`` per episode: call it before each)."""
+        self.solve_times.clear()
+        self.solve_cpu.clear()
+        self.iterations.clear()
+        self.failures = 0
+        self.failure_status.clear()
