@@ -33,8 +33,9 @@ import numpy as np
 
 from towfish_env.control.model_mpc import ModelMPCPolicy
 from towfish_env.control.mpc import MPCConfig
+from towfish_env.control.mpc3d import mpc3d_config
 from towfish_env.control.optimum import Episode, InfeasibleEpisodeError, model_rollout, solve_model_episode
-from towfish_env.models.towfish3d import TOWFISH3D, LQR3DPolicy, mpc3d_config
+from towfish_env.models.towfish3d import TOWFISH3D, LQR3DPolicy
 
 ROOT = Path(__file__).resolve().parents[1]
 SPEEDS = (0.5, 3.0)
@@ -63,7 +64,7 @@ def episode(label: str, speed: float, steps: int) -> Episode:
 
 
 def mpc_config(speed: float) -> MPCConfig:
-    """The MPC's config at ``speed``: :func:`towfish_env.models.towfish3d.mpc3d_config` (also the ``mpc3d`` spec's)."""
+    """The MPC's config at ``speed``: :func:`towfish_env.control.mpc3d.mpc3d_config` (also the ``mpc3d`` spec's)."""
     return mpc3d_config(speed)
 
 

@@ -11,7 +11,8 @@ import pytest
 from towfish_agents.evaluation.controllers import kind_of, lookup, make_mpc3d
 from towfish_agents.evaluation.specs import resolve_policy
 from towfish_env.control.model_mpc import ModelMPCPolicy
-from towfish_env.models.towfish3d import TOWFISH3D, mpc3d_config
+from towfish_env.control.mpc3d import mpc3d_config
+from towfish_env.models.towfish3d import TOWFISH3D
 
 
 def test_mpc3d_spec_resolves_with_the_benchmark_settings() -> None:

@@ -260,9 +260,10 @@ def make_lqr3d(actuators: str = "lateral", design: str | None = None, *, params:
 
 
 def make_mpc3d(actuators: str = "all", *, params: Any = None, limits: Any = None) -> Any:
-    """``mpc3d[:<actuators>]``: the 6-DOF MPC (:func:`towfish_env.models.towfish3d.mpc3d_policy`, the MPC of
+    """``mpc3d[:<actuators>]``: the 6-DOF MPC (:func:`towfish_env.control.mpc3d.mpc3d_policy`, the MPC of
     ``benchmarks/towfish3d_optimum.py``) for TowFish3D-v0 only, as ``lqr3d``."""
-    from towfish_env.models.towfish3d import TOWFISH3D, mpc3d_policy
+    from towfish_env.control.mpc3d import mpc3d_policy
+    from towfish_env.models.towfish3d import TOWFISH3D
     from towfish_env.physics.dynamics3d_params import TowFish3DLimits, TowFish3DParams
 
     if actuators not in TOWFISH3D.actuator_sets:

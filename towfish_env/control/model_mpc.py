@@ -393,7 +393,7 @@ class ModelMPCPolicy:
     sub-step budget). Without it, ``horizon`` steps of ``dt`` with ``n_substeps`` RK4 sub-steps each. The terminal
     cost is the sampled-data LQR's Riccati matrix on x̃ (:func:`~towfish_env.control.lqr_design.lqr_design`).
     ``config_at``: ``speed -> MPCConfig`` for the horizon problem at each speed (a per-speed horizon and sub-steps,
-    :func:`towfish_env.models.towfish3d.mpc3d_config`); the env period and warm-start match stay ``config``'s."""
+    :func:`towfish_env.control.mpc3d.mpc3d_config`); the env period and warm-start match stay ``config``'s."""
 
     def __init__(
         self,

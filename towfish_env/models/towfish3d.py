@@ -32,8 +32,6 @@ __all__ = [
     "lateral_eigen",
     "lateral_lqr",
     "longitudinal_lqr",
-    "mpc3d_config",
-    "mpc3d_policy",
 ]
 
 _LENGTH = ("b3", "rx", "y", "ry")
@@ -342,36 +340,3 @@ class LQR3DPolicy:
         u = np.stack([-self.gain(v) @ x for x, v in zip(decoded.x, decoded.speed, strict=True)])
         action = np.clip(u[:, self.cols] / self._high[self.cols], -1.0, 1.0).astype(np.float32)
         return (action if obs.ndim == 2 else action[0]), state
-
-
-MPC_HORIZON_S = 1.5
-"""The 6-DOF MPC's horizon (s) at 3 m/s (15 periods); at lower speeds it grows as l/V̄ within the 40-sub-step budget."""
-
-
-def mpc3d_config(speed: float, params: Any = None) -> Any:
-    """The 6-DOF MPC's :class:`~towfish_env.control.mpc.MPCConfig` at ``speed`` (m/s): every model step one env
-    period (the servo-path relaxation needs them alike), RK4 sub-steps by MPCConfig's rule (2 at 3 m/s, 1 at
-    0.5 m/s), 15 periods at 3 m/s and as many as the 40-sub-step budget allows below; IPOPT's caps MPCConfig's."""
-    import types
-
-    from towfish_env.control.mpc import MPCConfig
-
-    params = TOWFISH3D.default_params() if params is None else params
-    base = MPCConfig(step_time_units=0.0)
-    n_sub = base.later_substeps(types.SimpleNamespace(length=params.longitudinal.length), speed)
-    horizon = min(40 // n_sub, max(15, round(MPC_HORIZON_S * 3.0 / speed / 0.1)))
-    return MPCConfig(horizon=horizon, substep_budget=None, n_substeps=n_sub, model_substeps=n_sub, step_time_units=0.0)
-
-
-def mpc3d_policy(actuators: str = "all", params: Any = None, limits: Any = None) -> Any:
-    """The 6-DOF MPC (:class:`towfish_env.control.model_mpc.ModelMPCPolicy` with the servo-path relaxation and
-    :func:`mpc3d_config` at each observed speed), named ``mpc3d:<actuators>``."""
-    from towfish_env.control.model_mpc import ModelMPCPolicy
-
-    params = TOWFISH3D.default_params() if params is None else params
-    policy = ModelMPCPolicy(
-        TOWFISH3D, actuators, params=params, limits=limits, config=mpc3d_config(3.0, params), servo_path=True,
-        config_at=lambda speed: mpc3d_config(speed, params),
-    )  # fmt: skip
-    policy.name = f"mpc3d:{actuators}"
-    return policy
