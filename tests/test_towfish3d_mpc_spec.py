@@ -79,3 +79,14 @@ def test_mpc3d_spec_reproduces_the_benchmark_mpc_episode() -> None:
     assert abs(ro.cost - ref.cost) <= 1e-6 * ref.cost
     np.testing.assert_allclose(ro.actions, ref.actions, atol=1e-6)
     assert len(policy.solve_times) == 5 and policy.failures == len(policy.failure_status)
+
+
+def test_small_multiples_of_a_towfish3d_scenario_draw_the_longitudinal_limits(tmp_path) -> None:
+    """The every-controller grid of a TowFish3D-v0 scenario (its limits are TowFish3DLimits) is drawn."""
+    from towfish_agents.evaluation.plots import plot_small_multiples
+    from towfish_agents.evaluation.runner import evaluate
+
+    ev = evaluate(["lqr3d:all", "lqr3d:all:coupled"], [3.0], suite="suite3d_v1", episodes=1, scenarios=["kicks3d"],
+                  progress=False, auto_reference=False)  # fmt: skip
+    path = plot_small_multiples(list(ev.batches.values()), tmp_path / "grid.png")
+    assert path.stat().st_size > 0

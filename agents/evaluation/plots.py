@@ -129,6 +129,7 @@ def plot_small_multiples(
         n, cols, figsize=(10, 1.45 * n + 1.0), sharex=True, sharey="col", squeeze=False, layout="constrained"
     )
     limits = batches[0].scenario.limits
+    limits = getattr(limits, "longitudinal", limits)  # TowFish3D-v0: the panels are the longitudinal ones
     names = {key: (ylabel, limit) for key, ylabel, limit in PANELS}
     for r, b in enumerate(batches):
         color = _style(entries.get(b.label), b.label)["color"]
