@@ -31,9 +31,10 @@ LAYERS = (
 )
 MAX_MODULES_PER_FOLDER = 10
 # envs/ holds one module per env version (gymnasium's env-per-file), so it grows by one with each new env;
-# control/ holds one module per controller (safe-control-gym's registry layout): the MPC family is four of them
-# and is the next folder to split into a package of its own.
-FOLDER_LIMITS = {"envs": 11, "control": 11}
+# control/ holds one module per controller (safe-control-gym's registry layout): the MPC family is five of them
+# (the longitudinal MPC, its RTI and offset-free forms, the model-interface MPC and the 6-DOF fish's settings of
+# it) and is the next folder to split into a package of its own.
+FOLDER_LIMITS = {"envs": 11, "control": 12}
 MAX_LINES = 600
 # The compiled kernel stays one module: the CasADi form re-evaluates its functions with their module
 # globals rebound (towfish_env.physics.casadi_model), which a split across modules would break.
