@@ -231,7 +231,9 @@ def test_a_signal_stops_the_local_workers_with_the_sweep(tmp_path, signum):
     (tmp_path / "sleeper.py").write_text(SLEEPER)
     script = tmp_path / "run.py"
     script.write_text(RUN_SLEEPERS.format(folder=str(tmp_path)))
-    proc = subprocess.Popen([sys.executable, str(script)], stderr=subprocess.PIPE, text=True)
+    log = tmp_path / "stderr.txt"  # a file, not a pipe: orphaned workers would hold a pipe open for minutes
+    with log.open("w") as err:
+        proc = subprocess.Popen([sys.executable, str(script)], stderr=err)
     try:
         deadline = time.monotonic() + 60.0
         while len(list(tmp_path.glob("*.pid"))) < 2 and time.monotonic() < deadline:
@@ -243,7 +245,10 @@ def test_a_signal_stops_the_local_workers_with_the_sweep(tmp_path, signum):
     finally:
         if proc.poll() is None:
             proc.kill()
-    expected = 143 if signum == signal.SIGTERM else -signal.SIGINT  # Python re-raises an unhandled Ctrl-C
-    assert code == expected, proc.stderr.read()[-2000:]
     time.sleep(0.5)
-    assert [p for p in pids if _alive(p)] == []
+    alive = [p for p in pids if _alive(p)]
+    for pid in alive:  # a regression must not leave them running after the test
+        os.kill(pid, signal.SIGKILL)
+    expected = 143 if signum == signal.SIGTERM else -signal.SIGINT  # Python re-raises an unhandled Ctrl-C
+    assert code == expected, log.read_text()[-2000:]
+    assert alive == []
