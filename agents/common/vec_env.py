@@ -31,7 +31,82 @@ from towfish_env.envs.env_kernel import INFO_COLUMNS
 from towfish_env.envs.vector import TowFishVectorEnv
 
 
-class TowFishSB3VecEnv(VecEnv):
+class _BatchedSB3VecEnv(VecEnv):
+    """What the SB3 adapters over a batched env share: the Monitor's episode statistics and CSV files, the
+    ``episode`` info of a finished episode, and the VecEnv methods a batch of identical envs answers alike."""
+
+    venv: Any
+
+    def _init_monitor(
+        self, n_envs: int, monitor: bool, monitor_dir: str | os.PathLike | None, override: bool, env_id: str
+    ) -> None:
+        """Episode statistics, as one Monitor per env would keep them (and its CSV files with a directory)."""
+        self._actions: np.ndarray | None = None
+        self.monitor = monitor or monitor_dir is not None
+        self._t_start = time.time()
+        self._ep_return = np.zeros(n_envs)
+        self._ep_length = np.zeros(n_envs, dtype=np.int64)
+        self._writers: list[ResultsWriter] = []
+        if monitor_dir is not None:
+            os.makedirs(monitor_dir, exist_ok=True)
+            header = {"t_start": self._t_start, "env_id": env_id}
+            self._writers = [
+                ResultsWriter(os.path.join(monitor_dir, str(i)), header=header, override_existing=override)
+                for i in range(n_envs)
+            ]
+
+    def _count(self, rewards: np.ndarray) -> None:
+        if self.monitor:
+            # Monitor sums the float64 rewards one by one from 0 (Python's sum on 3.11): the same.
+            self._ep_return += rewards
+            self._ep_length += 1
+
+    def _end_episode(self, i: int, info: dict[str, Any]) -> None:
+        """Env ``i``'s episode ended: ``info["episode"]`` and its CSV row as Monitor writes them; counts reset."""
+        if not self.monitor:
+            return
+        episode = {
+            "r": round(float(self._ep_return[i]), 6),
+            "l": int(self._ep_length[i]),
+            "t": round(time.time() - self._t_start, 6),
+        }
+        info["episode"] = episode
+        if self._writers:
+            self._writers[i].write_row(episode)
+        self._ep_return[i] = 0.0
+        self._ep_length[i] = 0
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = actions
+
+    def close(self) -> None:
+        for writer in self._writers:
+            writer.close()
+        self._writers = []
+        self.venv.close()
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        """An attribute of the (identical) envs, read from the batched env's single-env template."""
+        target = self.venv.template if hasattr(self.venv.template, attr_name) else self.venv
+        value = getattr(target, attr_name)
+        return [value for _ in self._get_indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        raise NotImplementedError(
+            f"set_attr({attr_name!r}) is not supported: the batched env shares one configuration; "
+            f"build a new {type(self).__name__} with the changed keyword instead"
+        )
+
+    def env_method(self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any):
+        raise NotImplementedError(
+            f"env_method({method_name!r}) is not supported by the batched env; use DummyVecEnv for per-env calls"
+        )
+
+    def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
+        return [False for _ in self._get_indices(indices)]
+
+
+class TowFishSB3VecEnv(_BatchedSB3VecEnv):
     """``n_envs`` tow-fish as one SB3 ``VecEnv`` (see the module docstring).
 
     :param n_envs: number of envs.
@@ -60,22 +135,7 @@ class TowFishSB3VecEnv(VecEnv):
         if unknown:
             raise ValueError(f"info_keys {sorted(unknown)} are unknown; allowed: {sorted(INFO_COLUMNS)}")
         super().__init__(n_envs, self.venv.single_observation_space, self.venv.single_action_space)
-        self._actions: np.ndarray | None = None
-        # Episode statistics, as one Monitor per env would keep them.
-        self.monitor = monitor or monitor_dir is not None
-        self._t_start = time.time()
-        self._ep_return = np.zeros(n_envs)
-        self._ep_length = np.zeros(n_envs, dtype=np.int64)
-        self._writers: list[ResultsWriter] = []
-        if monitor_dir is not None:
-            os.makedirs(monitor_dir, exist_ok=True)
-            header = {"t_start": self._t_start, "env_id": "TowFish-v0"}
-            self._writers = [
-                ResultsWriter(
-                    os.path.join(monitor_dir, str(i)), header=header, override_existing=monitor_override_existing
-                )
-                for i in range(n_envs)
-            ]
+        self._init_monitor(n_envs, monitor, monitor_dir, monitor_override_existing, "TowFish-v0")
 
     # ---- SB3 VecEnv API ----
     def reset(self) -> np.ndarray:
@@ -98,9 +158,6 @@ class TowFishSB3VecEnv(VecEnv):
         self._reset_options()
         return obs
 
-    def step_async(self, actions: np.ndarray) -> None:
-        self._actions = actions
-
     def step_wait(self) -> VecEnvStepReturn:
         obs, rewards, terminated, truncated, final_obs, values = self.venv.step_same(self._actions, self.info_keys)
         dones = terminated | truncated
@@ -109,51 +166,12 @@ class TowFishSB3VecEnv(VecEnv):
             kind = INFO_COLUMNS[key][1]
             for info, value in zip(infos, values[:, j].tolist(), strict=True):
                 info[key] = kind(value)
-        if self.monitor:
-            # Monitor sums the float64 rewards one by one from 0 (Python's sum on 3.11): the same.
-            self._ep_return += rewards
-            self._ep_length += 1
+        self._count(rewards)
         for i in np.flatnonzero(dones):
             infos[i]["terminal_observation"] = final_obs[i]
             infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
-            if self.monitor:
-                episode = {
-                    "r": round(float(self._ep_return[i]), 6),
-                    "l": int(self._ep_length[i]),
-                    "t": round(time.time() - self._t_start, 6),
-                }
-                infos[i]["episode"] = episode
-                if self._writers:
-                    self._writers[i].write_row(episode)
-                self._ep_return[i] = 0.0
-                self._ep_length[i] = 0
+            self._end_episode(i, infos[i])
         return obs, rewards.astype(np.float32), dones, infos
-
-    def close(self) -> None:
-        for writer in self._writers:
-            writer.close()
-        self._writers = []
-        self.venv.close()
-
-    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
-        """An attribute of the (identical) envs, read from the batched env's single-env template."""
-        target = self.venv.template if hasattr(self.venv.template, attr_name) else self.venv
-        value = getattr(target, attr_name)
-        return [value for _ in self._get_indices(indices)]
-
-    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
-        raise NotImplementedError(
-            f"set_attr({attr_name!r}) is not supported: the batched env shares one configuration; "
-            "build a new TowFishSB3VecEnv with the changed keyword instead"
-        )
-
-    def env_method(self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any):
-        raise NotImplementedError(
-            f"env_method({method_name!r}) is not supported by the batched env; use DummyVecEnv for per-env calls"
-        )
-
-    def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
-        return [False for _ in self._get_indices(indices)]
 
     def get_images(self) -> Sequence[np.ndarray | None]:
         if self.render_mode != "rgb_array":
@@ -161,7 +179,7 @@ class TowFishSB3VecEnv(VecEnv):
         return list(self.venv.render())
 
 
-class TowFish3DSB3VecEnv(VecEnv):
+class TowFish3DSB3VecEnv(_BatchedSB3VecEnv):
     """``n_envs`` TowFish3D-v0 envs as one SB3 ``VecEnv`` over the batched :class:`TowFish3DVectorEnv`.
 
     Gives what ``make_vec_env("TowFish3D-v0", n_envs, seed, env_kwargs, monitor_dir, vec_env_cls=DummyVecEnv)``
@@ -189,21 +207,7 @@ class TowFish3DSB3VecEnv(VecEnv):
         env_kwargs.pop("autoreset_mode", None)
         self.venv = TowFish3DVectorEnv(num_envs=n_envs, autoreset_mode=AutoresetMode.SAME_STEP, **env_kwargs)
         super().__init__(n_envs, self.venv.single_observation_space, self.venv.single_action_space)
-        self._actions: np.ndarray | None = None
-        self.monitor = monitor or monitor_dir is not None
-        self._t_start = time.time()
-        self._ep_return = np.zeros(n_envs)
-        self._ep_length = np.zeros(n_envs, dtype=np.int64)
-        self._writers: list[ResultsWriter] = []
-        if monitor_dir is not None:
-            os.makedirs(monitor_dir, exist_ok=True)
-            header = {"t_start": self._t_start, "env_id": "TowFish3D-v0"}
-            self._writers = [
-                ResultsWriter(
-                    os.path.join(monitor_dir, str(i)), header=header, override_existing=monitor_override_existing
-                )
-                for i in range(n_envs)
-            ]
+        self._init_monitor(n_envs, monitor, monitor_dir, monitor_override_existing, "TowFish3D-v0")
 
     def reset(self) -> np.ndarray:
         """Reset every env with the seeds of :meth:`seed` (None: continue its generator) and one options dict."""
@@ -218,57 +222,16 @@ class TowFish3DSB3VecEnv(VecEnv):
         self._reset_options()
         return obs
 
-    def step_async(self, actions: np.ndarray) -> None:
-        self._actions = actions
-
     def step_wait(self) -> VecEnvStepReturn:
         obs, rewards, terminated, truncated, info = self.venv.step(np.asarray(self._actions).reshape(self.num_envs, -1))
         dones = terminated | truncated
         limit = (truncated & ~terminated).tolist()  # DummyVecEnv sets TimeLimit.truncated on every step
         infos: list[dict[str, Any]] = [{"TimeLimit.truncated": t} for t in limit]
-        if self.monitor:
-            self._ep_return += rewards
-            self._ep_length += 1
+        self._count(rewards)
         for i in np.flatnonzero(dones):
             infos[i]["terminal_observation"] = info["final_obs"][i]
-            if self.monitor:
-                episode = {
-                    "r": round(float(self._ep_return[i]), 6),
-                    "l": int(self._ep_length[i]),
-                    "t": round(time.time() - self._t_start, 6),
-                }
-                infos[i]["episode"] = episode
-                if self._writers:
-                    self._writers[i].write_row(episode)
-                self._ep_return[i] = 0.0
-                self._ep_length[i] = 0
+            self._end_episode(i, infos[i])
         return obs, rewards.astype(np.float32), dones, infos
-
-    def close(self) -> None:
-        for writer in self._writers:
-            writer.close()
-        self._writers = []
-        self.venv.close()
-
-    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
-        """An attribute of the (identical) envs, read from the batched env's single-env template."""
-        target = self.venv.template if hasattr(self.venv.template, attr_name) else self.venv
-        value = getattr(target, attr_name)
-        return [value for _ in self._get_indices(indices)]
-
-    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
-        raise NotImplementedError(
-            f"set_attr({attr_name!r}) is not supported: the batched env shares one configuration; "
-            "build a new TowFish3DSB3VecEnv with the changed keyword instead"
-        )
-
-    def env_method(self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any):
-        raise NotImplementedError(
-            f"env_method({method_name!r}) is not supported by the batched env; use DummyVecEnv for per-env calls"
-        )
-
-    def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
-        return [False for _ in self._get_indices(indices)]
 
     def get_images(self) -> Sequence[np.ndarray | None]:
         return [None for _ in range(self.num_envs)]
