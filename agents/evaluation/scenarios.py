@@ -354,15 +354,7 @@ def load_suite(name_or_path: str | Path = DEFAULT_SUITE) -> Suite:
             raise ValueError(f"{where}: scenario {tid!r}: controllers must be a subset of {CONTROLLER_KINDS}")
         if t["settling"] and not t["reset_options"].get("initial_pitch_deg"):
             raise ValueError(f"{where}: scenario {tid!r}: settling needs a nonzero reset_options.initial_pitch_deg")
-        if int(t["episodes"]) < 1:
-            raise ValueError(f"{where}: scenario {tid!r}: episodes must be >= 1")
-        start = int(t["seed_start"])
-        if start < EVAL_SEED_MIN:
-            raise ValueError(f"{where}: scenario {tid!r}: seed_start {start} < {EVAL_SEED_MIN} (reserved for training)")
-        for s in range(start, start + int(t["episodes"])):
-            if s in seen_seeds:
-                raise ValueError(f"{where}: seed {s} used by both {seen_seeds[s]!r} and {tid!r}")
-            seen_seeds[s] = tid
+        start = _check_seeds(where, tid, t, seen_seeds)
         # Build the parameter objects once so a bad value fails at load time, naming the field.
         ActuatorLimits(**{k: v for k, v in t["env_kwargs"].items() if k in _LIMIT_FIELDS})
         Disturbances(**{k: v for k, v in t["env_kwargs"].items() if k in _DISTURBANCE_FIELDS})
