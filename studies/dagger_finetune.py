@@ -48,7 +48,7 @@ SEED_BASE = 9000
 """Seeds of the fine-tuning episodes (below PRETRAIN_SEED_END, above the hs stages' 5000–8015)."""
 
 # (name, speed range m/s, reset options or "grid" for pretrain.dagger_initial's starts, steps)
-MIX: tuple[tuple[str, tuple[float, float], Any, int], ...] = (
+MIX_GOALS: tuple[tuple[str, tuple[float, float], Any, int], ...] = (
     ("kicks_hi", (2.5, 3.0), {"initial_pitch_deg": 0.0}, 400),
     ("kicks_hi", (2.5, 3.0), {"initial_pitch_deg": 0.0}, 400),
     ("kicks_hi", (2.5, 3.0), {"initial_pitch_deg": 0.0}, 400),
@@ -58,6 +58,32 @@ MIX: tuple[tuple[str, tuple[float, float], Any, int], ...] = (
     ("kicks_lo", (0.5, 1.0), {"initial_pitch_deg": 0.0}, 300),
     ("grid", (1.0, 3.0), "grid", 300),
 )
+MIX_KICKS: tuple[tuple[str, tuple[float, float], Any, int], ...] = (
+    ("kicks_hi", (2.75, 3.0), {"initial_pitch_deg": 0.0}, 600),
+    ("kicks_hi", (2.75, 3.0), {"initial_pitch_deg": 0.0}, 600),
+    ("kicks_hi", (2.75, 3.0), {"initial_pitch_deg": 0.0}, 600),
+    ("kicks_hi", (2.75, 3.0), {"initial_pitch_deg": 0.0}, 600),
+    ("pitch15_hi", (2.5, 3.0), {"initial_pitch_deg": 15.0}, 300),
+    ("kicks_lo", (0.5, 1.0), {"initial_pitch_deg": 0.0}, 300),
+    ("grid", (1.0, 3.0), "grid", 300),
+)
+BIG_KICKS = {"kick_rate": 0.1, "kick_std_deg_s": 20.0}
+"""Env overrides of the big-kick episodes: twice the suite's kick spread, so the rare large kicks (peak
+pitch 5–7° at 3 m/s, where a network's recovery can run away) are labelled often. The MPC's label
+does not depend on the disturbance settings (it is designed on the nominal parameters and limits)."""
+MIX_BIG: tuple[tuple[str, tuple[float, float], Any, int], ...] = (
+    ("bigkicks_hi", (2.75, 3.0), {"initial_pitch_deg": 0.0, "env": BIG_KICKS}, 400),
+    ("bigkicks_hi", (2.75, 3.0), {"initial_pitch_deg": 0.0, "env": BIG_KICKS}, 400),
+    ("bigkicks_hi", (2.75, 3.0), {"initial_pitch_deg": 0.0, "env": BIG_KICKS}, 400),
+    ("kicks_hi", (2.75, 3.0), {"initial_pitch_deg": 0.0}, 400),
+    ("kicks_hi", (2.75, 3.0), {"initial_pitch_deg": 0.0}, 400),
+    ("pitch15_hi", (2.5, 3.0), {"initial_pitch_deg": 15.0}, 300),
+    ("kicks_lo", (0.5, 1.0), {"initial_pitch_deg": 0.0}, 300),
+    ("grid", (1.0, 3.0), "grid", 300),
+)
+MIXES = {"goals": MIX_GOALS, "kicks": MIX_KICKS, "big": MIX_BIG}
+"""``--mix``: goals (the first run's), kicks (most of the labels on kicks from rest at 2.75–3 m/s), big
+(kicks at 2.75–3 m/s, three of eight episodes with the kick spread doubled)."""
 
 
 def load_start(run_dir: Path) -> tuple[Any, Any]:
@@ -96,18 +122,19 @@ def network_actions(policy: Any, obs_norm: np.ndarray) -> np.ndarray:
     return np.clip(a, -1.0, 1.0).astype(np.float32)
 
 
-def episode_scenarios(scenario: Any, rnd: int, mix=MIX) -> list[tuple[str, Any, int, int]]:
+def episode_scenarios(scenario: Any, rnd: int, mix=MIX_GOALS) -> list[tuple[str, Any, int, int]]:
     """(kind, scenario, seed, steps) of round ``rnd``'s episodes."""
     from towfish_agents.training.imitation import dagger_start
 
     out = []
     for k, (kind, speed, reset, steps) in enumerate(mix):
-        seed = SEED_BASE + rnd * len(mix) + k
+        seed = SEED_BASE + rnd * 8 + k
         sc = dataclasses.replace(scenario, speed=tuple(speed))
         if reset == "grid":
             sc = dagger_start(sc, seed, rnd, 1.0, 20.0)
         else:
-            sc = dataclasses.replace(sc, reset_options=dict(reset))
+            reset = dict(reset)
+            sc = dataclasses.replace(sc, env_kwargs={**sc.env_kwargs, **reset.pop("env", {})}, reset_options=reset)
         out.append((kind, sc, seed, steps))
     return out
 
@@ -117,6 +144,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--start", default="agents/pretrained/ppo_residual_dagger_mpc_hs")
     parser.add_argument("--out", required=True)
     parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--mix", choices=sorted(MIXES), default="goals")
     parser.add_argument("--first-round", type=int, default=0, help="round number of the first round (its seeds)")
     parser.add_argument("--labels-from", action="append", default=[], help="labels.npz to start the MPC set with")
     parser.add_argument("--anchor-from", default=None, help="anchor.npz of an earlier run from the same start")
@@ -209,7 +237,7 @@ def main(argv: list[str] | None = None) -> int:
     report: dict[str, Any] = {"start": args.start, "args": vars(args), "rounds": []}
     network = NetworkPolicy(model, vec_normalize, base, scale)
     for rnd in range(args.first_round, args.first_round + args.rounds):
-        jobs = episode_scenarios(scenario, rnd)
+        jobs = episode_scenarios(scenario, rnd, MIXES[args.mix])
         episodes = [(kind, sc, run_network_episode(network, sc, seed, steps)) for kind, sc, seed, steps in jobs]
         costs: dict[str, list[float]] = {}
         for kind, _, e in episodes:
