@@ -76,14 +76,14 @@ MIX_BIG: tuple[tuple[str, tuple[float, float], Any, int], ...] = (
     ("bigkicks_hi", (2.75, 3.0), {"initial_pitch_deg": 0.0, "env": BIG_KICKS}, 400),
     ("bigkicks_hi", (2.75, 3.0), {"initial_pitch_deg": 0.0, "env": BIG_KICKS}, 400),
     ("kicks_hi", (2.75, 3.0), {"initial_pitch_deg": 0.0}, 400),
-    ("kicks_hi", (2.75, 3.0), {"initial_pitch_deg": 0.0}, 400),
     ("pitch15_hi", (2.5, 3.0), {"initial_pitch_deg": 15.0}, 300),
-    ("kicks_lo", (0.5, 1.0), {"initial_pitch_deg": 0.0}, 300),
-    ("grid", (1.0, 3.0), "grid", 300),
+    ("grid", (0.5, 3.0), "grid", 300),
+    ("grid", (0.5, 3.0), "grid", 300),
+    ("grid", (0.5, 3.0), "grid", 300),
 )
 MIXES = {"goals": MIX_GOALS, "kicks": MIX_KICKS, "big": MIX_BIG}
 """``--mix``: goals (the first run's), kicks (most of the labels on kicks from rest at 2.75–3 m/s), big
-(kicks at 2.75–3 m/s, three of eight episodes with the kick spread doubled)."""
+(kicks at 2.75–3 m/s, three of them with the kick spread doubled, and three grid starts at 0.5–3 m/s)."""
 
 
 def load_start(run_dir: Path) -> tuple[Any, Any]:
@@ -112,6 +112,17 @@ def save_run(model: Any, stats: Path, folder: Path, config: dict[str, Any]) -> N
     (folder / "config.yaml").write_text(yaml.safe_dump(config, sort_keys=False))
 
 
+def rescale_output(policy: Any, factor: float) -> None:
+    """Multiply the policy's action mean layer by ``factor``: with the residual scale divided by the same
+    factor, the residual policy takes the same actions (wherever the network's output was inside ±1
+    before and is inside ±1 after)."""
+    import torch
+
+    with torch.no_grad():
+        policy.action_net.weight.mul_(factor)
+        policy.action_net.bias.mul_(factor)
+
+
 def network_actions(policy: Any, obs_norm: np.ndarray) -> np.ndarray:
     """The deterministic (mean) action of an SB3 PPO policy on normalized observations, clipped to ±1."""
     import torch
@@ -131,7 +142,7 @@ def episode_scenarios(scenario: Any, rnd: int, mix=MIX_GOALS) -> list[tuple[str,
         seed = SEED_BASE + rnd * 8 + k
         sc = dataclasses.replace(scenario, speed=tuple(speed))
         if reset == "grid":
-            sc = dagger_start(sc, seed, rnd, 1.0, 20.0)
+            sc = dagger_start(sc, seed, rnd + sum(m[2] == "grid" for m in mix[:k]), 1.0, 20.0)
         else:
             reset = dict(reset)
             sc = dataclasses.replace(sc, env_kwargs={**sc.env_kwargs, **reset.pop("env", {})}, reset_options=reset)
@@ -144,6 +155,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--start", default="agents/pretrained/ppo_residual_dagger_mpc_hs")
     parser.add_argument("--out", required=True)
     parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument(
+        "--scale", type=float, default=None, help="new residual scale (the output layer rescaled to keep the actions)"
+    )
     parser.add_argument("--mix", choices=sorted(MIXES), default="goals")
     parser.add_argument("--first-round", type=int, default=0, help="round number of the first round (its seeds)")
     parser.add_argument("--labels-from", action="append", default=[], help="labels.npz to start the MPC set with")
@@ -177,9 +191,13 @@ def main(argv: list[str] | None = None) -> int:
     cfg = load_config(CONFIG)
     env_settings = cfg.env_kwargs()
     scenario = training_scenario(cfg)
-    scale = float(cfg.residual.scale)
     base = base_controller(env_settings, cfg.residual.controller, cfg.residual.variant)
     model, vec_normalize = load_start(Path(args.start))
+    start_scale = float(yaml.safe_load((Path(args.start) / "config.yaml").read_text())["residual"]["scale"])
+    scale = start_scale if args.scale is None else float(args.scale)
+    rescale_output(model.policy, start_scale / scale)
+    config = cfg.to_yaml_dict()
+    config["residual"] = {**config["residual"], "scale": scale}
     start_policy = copy.deepcopy(model.policy)
     norm = vec_normalize.normalize_obs
     cache = out / "expert_cache"
@@ -266,14 +284,14 @@ def main(argv: list[str] | None = None) -> int:
             }
         )
         for folder in (out, out / f"round{rnd + 1}"):
-            save_run(model, Path(args.start) / "vecnormalize.pkl", folder, cfg.to_yaml_dict())
+            save_run(model, Path(args.start) / "vecnormalize.pkl", folder, config)
         (out / "dagger_finetune.json").write_text(json.dumps(report, indent=1) + "\n")
     if args.rounds == 0:  # fit only, on --labels-from
         history = fit(1000)
         n_labels = int(data.arrays()[0].shape[0])
         log(f"fit on {n_labels} MPC labels: loss {history[0]:.5f} -> {history[-1]:.5f}")
         report["fit_only"] = {"mpc_labels": n_labels, "loss": history}
-        save_run(model, Path(args.start) / "vecnormalize.pkl", out, cfg.to_yaml_dict())
+        save_run(model, Path(args.start) / "vecnormalize.pkl", out, config)
         (out / "dagger_finetune.json").write_text(json.dumps(report, indent=1) + "\n")
     return 0
 
