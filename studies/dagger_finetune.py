@@ -81,9 +81,30 @@ MIX_BIG: tuple[tuple[str, tuple[float, float], Any, int], ...] = (
     ("grid", (0.5, 3.0), "grid", 300),
     ("grid", (0.5, 3.0), "grid", 300),
 )
-MIXES = {"goals": MIX_GOALS, "kicks": MIX_KICKS, "big": MIX_BIG}
-"""``--mix``: goals (the first run's), kicks (most of the labels on kicks from rest at 2.75–3 m/s), big
-(kicks at 2.75–3 m/s, three of them with the kick spread doubled, and three grid starts at 0.5–3 m/s)."""
+MIX_BOTH: tuple[tuple[str, tuple[float, float], Any, int], ...] = (
+    ("bigkicks_hi", (2.75, 3.0), {"initial_pitch_deg": 0.0, "env": BIG_KICKS}, 400),
+    ("bigkicks_hi", (2.75, 3.0), {"initial_pitch_deg": 0.0, "env": BIG_KICKS}, 400),
+    ("kicks_hi", (2.75, 3.0), {"initial_pitch_deg": 0.0}, 400),
+    ("pitch15_lo", (0.5, 1.0), {"initial_pitch_deg": 15.0}, 300),
+    ("pitch15_lo", (0.5, 1.0), {"initial_pitch_deg": 15.0}, 300),
+    ("kicks_lo", (0.5, 1.0), {"initial_pitch_deg": 0.0}, 300),
+    ("kicks_lo", (0.5, 1.0), {"initial_pitch_deg": 0.0}, 300),
+    ("grid", (0.5, 3.0), "grid", 300),
+)
+MIX_GRID: tuple[tuple[str, tuple[float, float], Any, int], ...] = (
+    ("grid", (1.5, 3.0), "grid", 300),
+    ("grid", (1.5, 3.0), "grid", 300),
+    ("grid", (1.5, 3.0), "grid", 300),
+    ("grid", (1.5, 3.0), "grid", 300),
+    ("grid", (1.5, 3.0), "grid", 300),
+    ("grid", (0.5, 1.5), "grid", 300),
+    ("bigkicks_hi", (2.75, 3.0), {"initial_pitch_deg": 0.0, "env": BIG_KICKS}, 300),
+    ("pitch15_lo", (0.5, 1.0), {"initial_pitch_deg": 15.0}, 300),
+)
+MIXES = {"goals": MIX_GOALS, "kicks": MIX_KICKS, "big": MIX_BIG, "both": MIX_BOTH, "grid": MIX_GRID}
+"""``--mix``: goals (the first run's); kicks (most labels on kicks from rest at 2.75–3 m/s); big (kicks at
+2.75–3 m/s, three with the kick spread doubled, three grid starts at 0.5–3 m/s); both (big kicks at 3 m/s,
+half the episodes at 0.5–1 m/s); grid (six of eight episodes from depth / pitch starts, five at 1.5–3 m/s)."""
 
 
 def load_start(run_dir: Path) -> tuple[Any, Any]:
@@ -109,7 +130,12 @@ def save_run(model: Any, stats: Path, folder: Path, config: dict[str, Any]) -> N
         shutil.copyfile(stats, stats_tmp)
         model.save(model_tmp)
         stamp_pair(model_tmp, stats_tmp)
-    (folder / "config.yaml").write_text(yaml.safe_dump(config, sort_keys=False))
+    header = (
+        f"# {CONFIG} with the residual scale of this network; its weights come from\n"
+        "# studies/dagger_finetune.py (docs/training.md), so the config's own pretrain: section is left out.\n"
+    )
+    kept = {k: v for k, v in config.items() if k != "pretrain"}
+    (folder / "config.yaml").write_text(header + yaml.safe_dump(kept, sort_keys=False))
 
 
 def rescale_output(policy: Any, factor: float) -> None:

@@ -1,0 +1,51 @@
+"""studies/dagger_finetune.py: a new residual scale keeps the start network's actions, and the big-kick
+episodes carry their own kick spread (the MPC labels them, the rest of the env as the suite's)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "studies"))
+
+import dagger_finetune as dft  # noqa: E402
+
+from towfish_agents.common.trained import load_trained, pretrained_dir  # noqa: E402
+
+
+def test_rescaled_output_layer_with_the_new_scale_takes_the_same_actions():
+    start = pretrained_dir() / "ppo_residual_dagger_mpc_hs"
+    model, vec_normalize = dft.load_start(start)
+    obs = vec_normalize.normalize_obs((0.02 * np.random.default_rng(0).standard_normal((256, 9))).astype(np.float32))
+    before = dft.network_actions(model.policy, obs)
+    dft.rescale_output(model.policy, 0.6 / 1.2)
+    after = dft.network_actions(model.policy, obs)
+    inside = np.all(np.abs(before) < 1.0, axis=1)
+    assert inside.mean() > 0.9  # near trim the network is inside its reach
+    np.testing.assert_allclose(1.2 * after[inside], 0.6 * before[inside], atol=1e-6)
+    assert np.abs(after).max() < 0.5 + 1e-6  # half the output for twice the reach
+
+
+def test_shipped_finetuned_agent_is_a_scale_1_2_residual_without_the_stage_pretrain_section():
+    agent = load_trained(pretrained_dir() / "ppo_residual_dagger_mpc_ft", "final")
+    assert agent.residual_scale == pytest.approx(1.2)
+    assert "pretrain" not in agent.config
+
+
+def test_big_kick_episodes_double_the_kick_spread_only():
+    from towfish_agents.common.config import load_config
+    from towfish_agents.training.imitation import training_scenario
+
+    scenario = training_scenario(load_config(dft.CONFIG))
+    jobs = dft.episode_scenarios(scenario, 7, dft.MIX_BIG)
+    spreads = {kind: sc.env_kwargs["kick_std_deg_s"] for kind, sc, _, _ in jobs}
+    assert spreads["bigkicks_hi"] == 20.0 and spreads["kicks_hi"] == 10.0
+    big = next(sc for kind, sc, _, _ in jobs if kind == "bigkicks_hi")
+    assert {k: v for k, v in big.env_kwargs.items() if k != "kick_std_deg_s"} == {
+        k: v for k, v in scenario.env_kwargs.items() if k != "kick_std_deg_s"
+    }
+    assert big.reset_options == {"initial_pitch_deg": 0.0}
+    assert len({seed for _, _, seed, _ in jobs}) == len(jobs)
