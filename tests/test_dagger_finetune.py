@@ -11,9 +11,9 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "studies"))
 
-import dagger_finetune as dft  # noqa: E402
+import dagger_finetune as dft
 
-from towfish_agents.common.trained import load_trained, pretrained_dir  # noqa: E402
+from towfish_agents.common.trained import load_trained, pretrained_dir
 
 
 def test_rescaled_output_layer_with_the_new_scale_takes_the_same_actions():
