@@ -68,7 +68,7 @@ from towfish_agents.common.config_sections import (
     Real,
     ResidualConfig,
     Schedule,
-    Speed,  # noqa: F401 (re-exported)
+    Speed,
     _parse_zoo_string,
     _Strict,
     _to_float,
@@ -193,6 +193,13 @@ class TrainConfig(_Strict):
     eval_freq: Annotated[Count, Field(ge=1)] = 10_000
     n_eval_episodes: Annotated[Count, Field(ge=1, le=1000)] = 5
     eval_seed: Annotated[Count, Field(ge=0, le=2**32 - 1)] = 10_000
+    eval_speeds: list[Speed] | None = Field(
+        default=None,
+        min_length=1,
+        description="model-selection episode k (counted from each evaluation's seeded reset) runs at "
+        "eval_speeds[k % len] m/s (reset option speed), so every speed weighs the same number of episodes "
+        "in the selected return; null: the model-selection env draws its speeds",
+    )
     save_freq: Annotated[Count, Field(ge=1)] = 50_000
     device: Literal["cpu", "cuda", "auto"] = "cpu"
     torch_threads: Annotated[Count, Field(ge=1, le=64)] = 1
@@ -322,6 +329,22 @@ class TrainConfig(_Strict):
                 raise ValueError("pretrain runs its expert on TowFish-v0; it does not take randomize")
             if self.integral_obs is not None:
                 raise ValueError("pretrain clones the expert on the raw observation; it does not take integral_obs")
+            from towfish_env.control.lqi import VARIANTS as LQI_VARIANTS
+
+            if self.residual is not None and self.residual.variant in LQI_VARIANTS:
+                raise ValueError(
+                    f"pretrain labels a static residual base; residual.variant {self.residual.variant!r} (the LQI) "
+                    "is stateful, train it without pretrain"
+                )
+        return self
+
+    @model_validator(mode="after")
+    def _eval_speeds_divide_episodes(self) -> TrainConfig:
+        if self.eval_speeds is not None and self.n_eval_episodes % len(self.eval_speeds):
+            raise ValueError(
+                f"n_eval_episodes ({self.n_eval_episodes}) must be a multiple of len(eval_speeds) "
+                f"({len(self.eval_speeds)}): each speed gets the same number of model-selection episodes"
+            )
         return self
 
     def waves_kwargs(self) -> dict[str, Any]:

@@ -179,8 +179,10 @@ class ResidualConfig(_Strict):
     )
     variant: str | None = Field(
         default=None,
-        description="lqr: an LQRPolicy variant (null = its default); lqr3d: null (the independent lateral and "
-        "longitudinal LQRs) or 'coupled' (the full-state LQR, actuators 'all')",
+        description="lqr: an LQRPolicy variant (null = its default) or 'integral' / 'integral-aw' (the LQI of "
+        "the spec lqr:<actuators>:integral[-aw], whose integrators are a per-episode state stepped with the env); "
+        "lqr3d: null (the independent lateral and longitudinal LQRs) or 'coupled' (the full-state LQR, "
+        "actuators 'all')",
     )
     scale: Annotated[Real, Field(gt=0.0, le=2.0)] = 0.3
 
@@ -195,13 +197,16 @@ class ResidualConfig(_Strict):
 
 
 def _check_lqr_variant(value: str | None) -> str | None:
-    """``value`` if it is None or an LQRPolicy variant, else a ValueError listing them."""
+    """``value`` if it is None, an LQRPolicy variant or an LQI variant, else a ValueError listing them."""
     if value is None:
         return value
-    from towfish_env.control.lqr import VARIANTS  # lazily: python-control costs seconds to import
+    from towfish_env.control.lqi import VARIANTS as LQI_VARIANTS  # lazily: python-control costs seconds to import
+    from towfish_env.control.lqr import VARIANTS
 
-    if value not in VARIANTS:
-        raise ValueError(f"must be one of {list(VARIANTS)} (LQRPolicy variants), got {value!r}")
+    if value not in VARIANTS and value not in LQI_VARIANTS:
+        raise ValueError(
+            f"must be one of {list(VARIANTS)} (LQRPolicy variants) or {list(LQI_VARIANTS)} (the LQI), got {value!r}"
+        )
     return value
 
 

@@ -14,6 +14,12 @@ still the −J integrand, so the learned policy is judged on the same metric as 
 :class:`ResidualVecEnv` wraps any SB3 ``VecEnv`` (the batched TowFish adapter or a
 ``DummyVecEnv``) below ``VecNormalize``, so the LQR sees raw observations and the network the
 normalized ones, exactly as :func:`towfish_agents.common.trained.load_trained` replays it.
+
+A stateful base (``stateful = True``: the LQI of ``variant: integral[-aw]``, SB3's recurrent
+``predict(obs, state, episode_start)``) keeps its state per env: the wrapper passes the state the
+previous call returned and flags the first step of every episode (after ``reset()`` and wherever a
+``done`` ended one), so the integrators step with the env and restart at zero with each episode,
+in every ``VecEnv`` (``DummyVecEnv``, the batched TowFish adapters: each signals its ends by ``dones``).
 """
 
 from __future__ import annotations
@@ -34,7 +40,9 @@ def base_controller(
 
     ``lqr`` (TowFish-v0's model): the LQR is designed for that env's physical parameters, actuator limits,
     actuator set and control period (the same design ``towfish evaluate`` uses for
-    ``lqr:<actuators>:<variant>`` at the default 0.1 s). ``lqr3d`` (``env_id`` TowFish3D-v0):
+    ``lqr:<actuators>:<variant>`` at the default 0.1 s); ``variant`` ``integral`` or ``integral-aw`` gives
+    :class:`towfish_env.control.lqi.LQIPolicy` (a stateful controller: :class:`ResidualVecEnv`).
+    ``lqr3d`` (``env_id`` TowFish3D-v0):
     :class:`towfish_env.models.towfish3d.LQR3DPolicy` on the env's actuator set, parameters and limits,
     ``variant`` None (the independent lateral and longitudinal LQRs) or ``"coupled"`` (the full-state LQR),
     as ``towfish evaluate`` builds ``lqr3d:<actuators>[:coupled]``.
@@ -45,11 +53,17 @@ def base_controller(
         raise ValueError(f"residual controller {controller!r} is not allowed; choose 'lqr' or 'lqr3d'")
     if env_id != "TowFish-v0":
         raise ValueError(f"residual controller 'lqr' is designed on TowFish-v0's model, not {env_id}; use 'lqr3d'")
+    from towfish_env.control.lqi import VARIANTS as LQI_VARIANTS
+    from towfish_env.control.lqi import LQIPolicy
     from towfish_env.control.lqr import DEFAULT_VARIANT, LQRPolicy
     from towfish_env.envs.towfish_v0 import TowFishEnv
 
     env = TowFishEnv(**env_kwargs)  # the env resolves flat / nested parameter forms and checks them
     try:
+        if variant in LQI_VARIANTS:
+            return LQIPolicy(
+                env.actuators, anti_windup=LQI_VARIANTS[variant], params=env.params, limits=env.limits, dt=env.dt
+            )
         return LQRPolicy(
             actuators=env.actuators,
             variant=variant or DEFAULT_VARIANT,
@@ -92,7 +106,8 @@ class ResidualVecEnv(VecEnvWrapper):
     :param base_obs: the controller sees the first ``base_obs`` observation entries (None: all), e.g. the
         env's own observation without the integrals :mod:`towfish_agents.common.integral_obs` appends.
 
-    ``last_base_action`` holds the controller's part of the last action sent (for diagnostics).
+    ``last_base_action`` holds the controller's part of the last action sent (for diagnostics); for a
+    stateful base ``base_state`` the state its last call returned (one row per env; None before it).
     """
 
     def __init__(self, venv: VecEnv, base: Any, scale: float, base_obs: int | None = None) -> None:
@@ -105,25 +120,38 @@ class ResidualVecEnv(VecEnvWrapper):
         self.base = base
         self.base_obs = base_obs
         self.scale = float(scale)
+        self.stateful = bool(getattr(base, "stateful", False))
         self._obs: np.ndarray | None = None
+        self._episode_start = np.ones(self.num_envs, dtype=bool)
+        self.base_state: np.ndarray | None = None
         self.last_base_action: np.ndarray | None = None
 
     def reset(self) -> VecEnvObs:
         self._obs = self.venv.reset()
+        self._episode_start = np.ones(self.num_envs, dtype=bool)  # every env starts an episode
+        self.base_state = None
         return self._obs
 
     def step_async(self, actions: np.ndarray) -> None:
         if self._obs is None:
             raise RuntimeError("ResidualVecEnv: call reset() before step()")
         obs = self._obs if self.base_obs is None else self._obs[..., : self.base_obs]
-        self.last_base_action, _ = self.base.predict(obs)
+        if self.stateful:
+            self.last_base_action, state = self.base.predict(
+                obs, state=self.base_state, episode_start=self._episode_start
+            )
+            self.base_state = np.asarray(state, dtype=np.float64).reshape(self.num_envs, -1)
+            self._episode_start = np.zeros(self.num_envs, dtype=bool)
+        else:
+            self.last_base_action, _ = self.base.predict(obs)
         self.venv.step_async(residual_action(self.last_base_action, actions, self.scale))
 
     def step_wait(self) -> VecEnvStepReturn:
         obs, rewards, dones, infos = self.venv.step_wait()
         # After an episode end SB3 VecEnvs return the next episode's first observation: the one
-        # the next action responds to.
+        # the next action responds to, the first of an episode (a stateful base restarts there).
         self._obs = obs
+        self._episode_start = np.asarray(dones, dtype=bool).reshape(self.num_envs).copy()
         return obs, rewards, dones, infos
 
 

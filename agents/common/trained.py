@@ -11,7 +11,8 @@ observation statistics are applied here, so no training env is needed.
 ``pretrained:<name>`` policy specs load); :func:`available_pretrained` lists them.
 
 A run trained with a ``residual:`` section (:mod:`towfish_agents.common.residual`) is replayed as in training:
-``predict`` returns ``clip(a_lqr(obs) + scale * a_rl, -1, 1)`` with the same LQR design.
+``predict`` returns ``clip(a_lqr(obs) + scale * a_rl, -1, 1)`` with the same LQR design. On the LQI
+(``variant: integral[-aw]``) the policy is stateful: the base's integrators are part of its recurrent state.
 """
 
 from __future__ import annotations
@@ -88,7 +89,9 @@ class TrainedPolicy:
         self.base = base
         self.residual_scale = residual_scale
         self.integral = integral
-        self.stateful = integral is not None  # the error integrals are a per-episode state (rollout passes it)
+        self.base_stateful = bool(getattr(base, "stateful", False))  # the LQI's integrators
+        # The error integrals and a stateful base's state are per-episode state (the rollout passes it).
+        self.stateful = integral is not None or self.base_stateful
         self.env_id, self.train_env_kwargs = training_env(config) if env is None else env
         self._actor64 = _float64_actor(model)
 
@@ -153,25 +156,30 @@ class TrainedPolicy:
         state: Any = None,
         episode_start: np.ndarray | None = None,
         deterministic: bool = True,
-    ) -> tuple[np.ndarray, None]:
+    ) -> tuple[np.ndarray, np.ndarray | None]:
         """Action in [-1, 1] for a raw observation (n_obs,) or a batch (n, n_obs) of the env it was
         trained on (TowFish-v0: 9 values); SB3's signature.
 
-        An agent trained with ``integral_obs`` is stateful (``stateful``): ``state`` is the (n, 2)
-        error integral ξ of :class:`towfish_agents.common.integral_obs.IntegralState` returned by the
-        previous call, ``episode_start`` zeroes it per row (None and None: a fresh episode), and the
-        next state is returned; the network sees the observation with ξ appended, as in training."""
+        An agent trained with ``integral_obs`` or on a stateful base (the LQI) is stateful (``stateful``):
+        ``state`` is what the previous call returned, per row the (2,) error integral ξ of
+        :class:`towfish_agents.common.integral_obs.IntegralState` (with ``integral_obs``) followed by the
+        base's state (the LQI's integrals); ``episode_start`` restarts both per row (None and None: a fresh
+        episode), and the next state is returned. The network sees the observation with ξ appended and the
+        base steps its integrators, as in training (:class:`towfish_agents.common.residual.ResidualVecEnv`)."""
         obs = np.asarray(obs)
         n_net = self.model.observation_space.shape[0]
         n_obs = n_net - 2 if self.integral is not None else n_net
         if obs.shape[-1:] != (n_obs,) or obs.ndim not in (1, 2):
             raise ValueError(f"obs must have shape ({n_obs},) or (n, {n_obs}) (raw env observation), got {obs.shape}")
-        next_state = None
+        n_rows = 1 if obs.ndim == 1 else obs.shape[0]
+        n_xi = 2 if self.integral is not None else 0
+        if state is not None:
+            state = np.asarray(state, dtype=np.float64).reshape(n_rows, -1)
+        parts = []
         net_obs = obs
         if self.integral is not None:
-            net_obs, next_state = self.integral.augment(obs, state, episode_start)
-            if obs.ndim == 1:
-                next_state = next_state[0]
+            net_obs, xi = self.integral.augment(obs, None if state is None else state[:, :n_xi], episode_start)
+            parts.append(np.asarray(xi).reshape(n_rows, n_xi))
         if deterministic:
             action = self.network_action(net_obs)
         else:
@@ -179,7 +187,21 @@ class TrainedPolicy:
         if self.base is not None:  # the env action of towfish_agents.common.residual.ResidualVecEnv
             from towfish_agents.common.residual import residual_action
 
-            return residual_action(self.base.predict(obs)[0], action, self.residual_scale), next_state
+            if self.base_stateful:
+                fresh = state is None  # a fresh episode: the base restarts, whatever it kept from earlier calls
+                starts = np.ones(n_rows, dtype=bool) if fresh else episode_start
+                base_action, base_state = self.base.predict(
+                    obs, state=None if fresh else state[:, n_xi:], episode_start=starts
+                )
+                parts.append(np.asarray(base_state, dtype=np.float64).reshape(n_rows, -1))
+            else:
+                base_action = self.base.predict(obs)[0]
+            action = residual_action(base_action, action, self.residual_scale)
+        next_state = None
+        if parts:
+            next_state = np.concatenate(parts, axis=1)
+            if obs.ndim == 1:
+                next_state = next_state[0]
         return np.asarray(action, dtype=np.float32), next_state
 
     def __repr__(self) -> str:

@@ -48,6 +48,7 @@ from towfish_agents.common.run_folder import (
 
 __all__ = [
     "RUN_FILES",
+    "CycleSpeeds",
     "ResumePoint",
     "TrainResult",
     "algo_class",
@@ -158,15 +159,50 @@ def normalize_env(venv, cfg: TrainConfig, *, training: bool = True):
     )
 
 
+class CycleSpeeds:
+    """Gymnasium-wrapper factory: episode k after a seeded reset runs at ``speeds[k % len(speeds)]``.
+
+    Each model-selection evaluation reseeds its env (:class:`towfish_agents.common.callbacks.FixedSeedEvalCallback`),
+    so every evaluation replays the same speeds in the same order; the speed is the env's reset option
+    ``speed``. ``inner`` wraps the env first (e.g. the integral observation's wrapper).
+    """
+
+    def __init__(self, speeds: Sequence[float], inner: Any = None, inner_kwargs: dict[str, Any] | None = None) -> None:
+        self.speeds = [float(v) for v in speeds]
+        self.inner, self.inner_kwargs = inner, dict(inner_kwargs or {})
+
+    def __call__(self, env):
+        import gymnasium as gym
+
+        speeds = self.speeds
+
+        class _Cycle(gym.Wrapper):
+            episode = 0
+
+            def reset(self, *, seed=None, options=None):
+                if seed is not None:
+                    self.episode = 0
+                options = {**(options or {}), "speed": speeds[self.episode % len(speeds)]}
+                self.episode += 1
+                return self.env.reset(seed=seed, options=options)
+
+        return _Cycle(env if self.inner is None else self.inner(env, **self.inner_kwargs))
+
+
 def make_eval_env(cfg: TrainConfig):
-    """One ``cfg.eval_env()`` for model selection: seeded ``cfg.eval_seed``; frozen obs normalization, raw reward."""
+    """One ``cfg.eval_env()`` for model selection: seeded ``cfg.eval_seed``; frozen obs normalization, raw reward;
+    with ``eval_speeds`` episode k runs at ``eval_speeds[k % len]`` (:class:`CycleSpeeds`)."""
     from stable_baselines3.common.env_util import make_vec_env
 
     import towfish_env  # noqa: F401
     from towfish_agents.common.residual import wrap_residual
 
     env_kwargs = {**cfg.env_kwargs(), **cfg.eval_extra_kwargs()}
-    venv = make_vec_env(cfg.eval_env(), n_envs=1, seed=cfg.eval_seed, env_kwargs=env_kwargs, **integral_wrapper(cfg))
+    wrapper = integral_wrapper(cfg)
+    if cfg.eval_speeds is not None:
+        inner = (wrapper.get("wrapper_class"), wrapper.get("wrapper_kwargs"))
+        wrapper = {"wrapper_class": CycleSpeeds(cfg.eval_speeds, *inner)}
+    venv = make_vec_env(cfg.eval_env(), n_envs=1, seed=cfg.eval_seed, env_kwargs=env_kwargs, **wrapper)
     nominal_id, nominal_kwargs = cfg.nominal_env()
     residual = wrap_residual(venv, cfg.residual, nominal_kwargs, nominal_id, base_obs=_base_obs(venv, cfg))
     return normalize_env(residual, cfg, training=False)

@@ -58,6 +58,8 @@ INTEGRATED_OUTPUTS = {"fins": (1,), "mass": (1,), "both": (1, 0)}
 INTEGRAL_WEIGHT = 3000.0
 """Nondimensional weight on each (∫ỹ dt̃)² (Q on θ̃, b̃3 is the paper's 1000)."""
 ANTI_WINDUP = ("none", "back-calculation")
+VARIANTS = {"integral": "none", "integral-aw": "back-calculation"}
+"""The ``lqr:<actuators>:<variant>`` names of the LQI and their ``anti_windup``."""
 TRACKING_PERIODS = 2.0
 """Back-calculation tracking time T_t in control periods."""
 DEFAULT_DT = 0.1
@@ -156,7 +158,7 @@ class LQIPolicy:
                 raise ValueError(f"limits.{field} must be finite: it scales the env action in [-1, 1]")
         self.actuators = actuators
         self.anti_windup = anti_windup
-        self.variant = "integral-aw" if anti_windup != "none" else "integral"
+        self.variant = next(name for name, aw in VARIANTS.items() if aw == anti_windup)
         self.name = f"lqr:{actuators}:{self.variant}"
         self.dt = float(dt)
         self.tracking_time = float(tracking_periods) * self.dt
@@ -277,6 +279,7 @@ __all__ = [
     "ANTI_WINDUP",
     "INTEGRAL_WEIGHT",
     "INTEGRATED_OUTPUTS",
+    "VARIANTS",
     "LQIPolicy",
     "augmented_model",
     "integral_rank_condition",
