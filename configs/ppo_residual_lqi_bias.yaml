@@ -6,20 +6,22 @@
 # the LQI's; the network (which also sees the error integrals, integral_obs) only has to shape the transient.
 # Models are selected on 16 biased episodes (seeds 10000+), 4 at each of 0.5, 1, 2 and 3 m/s (eval_speeds):
 # the selected return weighs every speed the same number of episodes, the low speeds' larger costs included.
-# Recipe of ppo_residual_integral_bias.yaml otherwise.
+# The residuals' low learning-rate recipe (ppo_residual_sampling_lowlr.yaml: lr lin_1e-4, n_steps 4096, batch 512);
+# the same config with ppo_residual_integral_bias.yaml's lin_3e-4, n_steps 1024, batch 256 selected worse models
+# (docs/trim.md). 8e5 steps (~50 min at ~270 steps/s on the shared CPU).
 env_id: TowFish-v1
 algo: ppo
 seed: 0
-n_timesteps: !!float 1.6e6
+n_timesteps: !!float 8e5
 policy: MlpPolicy
 n_envs: 4
 normalize: true
-n_steps: 1024
-batch_size: 256
+n_steps: 4096
+batch_size: 512
 n_epochs: 10
 gamma: 0.99
 gae_lambda: 0.95
-learning_rate: lin_3e-4
+learning_rate: lin_1e-4
 clip_range: 0.2
 ent_coef: 0.0
 use_sde: true
