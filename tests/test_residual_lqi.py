@@ -193,3 +193,32 @@ def test_evaluate_rollout_replays_the_first_episode_and_a_zero_network_is_the_lq
     assert zeroed.cost[0] == lqi.cost[0] and zeroed.cost[0] != pytest.approx(-logged, rel=1e-3)
     for key in zeroed.traces:
         np.testing.assert_array_equal(zeroed.traces[key], lqi.traces[key])
+
+
+@pytest.mark.slow
+def test_shipping_keeps_the_lqi_state(run, tmp_path):
+    """A shipped copy (agents/pretrained form) is the same stateful policy, the LQI's integrals included."""
+    from towfish_agents.common.trained import load_trained, ship_pretrained
+
+    shipped = load_trained(ship_pretrained(run, "lqi_smoke", root=tmp_path))
+    original = load_trained(run)
+    assert shipped.stateful and shipped.base_stateful
+    obs = (0.05 * np.random.default_rng(1).standard_normal((30, 3, 9))).astype(np.float32)
+    states = [None, None]
+    for k, batch in enumerate(obs):
+        start = np.full(3, k == 0)
+        (a0, states[0]), (a1, states[1]) = (
+            p.predict(batch, state=s, episode_start=start) for p, s in zip((original, shipped), states, strict=True)
+        )
+        np.testing.assert_array_equal(a0, a1)
+        np.testing.assert_array_equal(states[0], states[1])
+    assert states[0].shape == (3, 4) and np.abs(states[0][:, 2:]).max() > 0
+
+
+@pytest.mark.slow
+def test_the_shipped_lqi_residual_is_stateful_on_the_lqi():
+    from towfish_agents.common.trained import load_trained, pretrained_dir
+
+    policy = load_trained(pretrained_dir() / "ppo_residual_lqi_bias")
+    assert policy.stateful and isinstance(policy.base, LQIPolicy) and policy.base.anti_windup == "back-calculation"
+    assert policy.env_id == "TowFish-v1" and policy.config["eval_speeds"] == [0.5, 1.0, 2.0, 3.0]
