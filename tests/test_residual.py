@@ -178,7 +178,10 @@ def test_residual_section_defaults_and_round_trip():
 @pytest.mark.parametrize(
     ("residual", "needles"),
     [
-        ({"scael": 0.3}, ["residual.scael", "did you mean 'scale'", "allowed keys: controller, scale, variant"]),
+        (
+            {"scael": 0.3},
+            ["residual.scael", "did you mean 'scale'", "allowed keys: controller, scale, variant, zero_init"],
+        ),
         ({"scale": 0.0}, ["residual.scale", "greater than 0"]),
         ({"scale": 2.5}, ["residual.scale", "less than or equal to 2"]),
         ({"variant": "highgain"}, ["residual.variant", "clipped", "lowgain"]),

@@ -269,3 +269,62 @@ def test_batched_3d_sb3_vec_env_steps_as_the_dummy_vec_env():
     assert ends == 6  # every env truncated at 600 and 1200 steps
     dummy.close()
     batched.close()
+
+
+# ---------------------------------------------------------------------------------------------
+# residual.zero_init: the untrained agent is its base controller exactly
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+def test_zero_action_layer_makes_the_deterministic_residual_zero(algo):
+    from stable_baselines3 import PPO, SAC
+
+    from towfish_agents.common.residual import zero_action_layer
+
+    venv = make_vec_env("TowFish3D-v0", n_envs=1, seed=0, env_kwargs={"speed": 0.5, "actuators": "all"})
+    model = {"ppo": PPO, "sac": SAC}[algo]("MlpPolicy", venv, seed=0, policy_kwargs={"net_arch": [16, 16]})
+    obs = np.random.default_rng(0).normal(size=(5, venv.observation_space.shape[0])).astype(np.float32)
+    assert np.abs(model.predict(obs, deterministic=True)[0]).max() > 0  # SB3's own init is not zero
+    zero_action_layer(model)
+    np.testing.assert_array_equal(model.predict(obs, deterministic=True)[0], 0.0)
+    venv.close()
+
+
+def test_zero_action_layer_refuses_a_model_without_one():
+    from towfish_agents.common.residual import zero_action_layer
+
+    class Policy:
+        pass
+
+    class Model:
+        policy = Policy()
+
+    with pytest.raises(TypeError, match="zero_init: Model has no linear action layer"):
+        zero_action_layer(Model())
+
+
+def test_zero_init_training_starts_at_the_lqr(tmp_path):
+    """With residual.zero_init the model `towfish train` builds acts as lqr3d exactly until its first update."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from towfish_agents.training.train import train
+
+    seen = []
+
+    class FirstRollout(BaseCallback):
+        def _on_step(self) -> bool:
+            if self.model.num_timesteps <= self.model.n_steps * self.model.n_envs:  # before the first update
+                obs = self.locals["obs_tensor"].cpu().numpy()
+                seen.append(self.model.policy.predict(obs, deterministic=True)[0])
+            return True
+
+    for zero in (False, True):
+        data = {**_smoke(), "residual": {"controller": "lqr3d", "scale": 0.3, "zero_init": zero}, "n_timesteps": 128}
+        cfg = parse_config(data)
+        assert cfg.residual.zero_init is zero
+        seen.clear()
+        train(cfg, tmp_path / f"run_{zero}", progress_bar=False, extra_callbacks=[FirstRollout()])
+        actions = np.concatenate(seen)
+        assert len(actions) >= 64
+        if zero:
+            np.testing.assert_array_equal(actions, 0.0)
+        else:
+            assert np.abs(actions).max() > 0

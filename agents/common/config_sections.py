@@ -183,6 +183,11 @@ class ResidualConfig(_Strict):
         "longitudinal LQRs) or 'coupled' (the full-state LQR, actuators 'all')",
     )
     scale: Annotated[Real, Field(gt=0.0, le=2.0)] = 0.3
+    zero_init: bool = Field(
+        default=False,
+        description="start the network's action layer (PPO's action mean, SAC's mu) at zero weights and bias, so the "
+        "untrained agent is the base controller exactly (ortho_init's small gain leaves a residual of ~1e-5)",
+    )
 
     @field_validator("variant")
     @classmethod

@@ -24,7 +24,7 @@ import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepReturn
 
-__all__ = ["ResidualVecEnv", "base_controller", "residual_action", "wrap_residual"]
+__all__ = ["ResidualVecEnv", "base_controller", "residual_action", "wrap_residual", "zero_action_layer"]
 
 
 def base_controller(
@@ -137,3 +137,22 @@ def wrap_residual(
         return venv
     base = base_controller(env_kwargs, residual.controller, residual.variant, env_id)
     return ResidualVecEnv(venv, base, residual.scale, base_obs=base_obs)
+
+
+def zero_action_layer(model: Any) -> None:
+    """Zero the weights and bias of ``model``'s action layer (PPO: ``policy.action_net``; SAC: ``actor.mu``).
+
+    The deterministic action is then 0 for every observation, so a residual agent starts at its base controller
+    exactly; the layer's gradient is not zero (its inputs are the hidden features), so it learns from the first
+    update. The exploration noise (``log_std``, gSDE) is left as configured.
+    """
+    import torch
+
+    layer = getattr(model.policy, "action_net", None)
+    if layer is None:
+        layer = getattr(getattr(model, "actor", None), "mu", None)
+    if not isinstance(layer, torch.nn.Linear):
+        raise TypeError(f"zero_init: {type(model).__name__} has no linear action layer (policy.action_net / actor.mu)")
+    with torch.no_grad():
+        layer.weight.zero_()
+        layer.bias.zero_()

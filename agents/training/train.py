@@ -345,6 +345,10 @@ def _train_locked(cfg: TrainConfig, run_dir: Path, point: ResumePoint | None, pr
             verbose=0,
             **sb3_kwargs(cfg),
         )
+        if cfg.residual is not None and cfg.residual.zero_init:  # the untrained agent is the base controller
+            from towfish_agents.common.residual import zero_action_layer
+
+            zero_action_layer(model)
         env_id, env_kwargs = cfg.training_env()
         print(f"Training {cfg.algo.upper()} on {env_id} {env_kwargs} for {cfg.n_timesteps} steps -> {run_dir}")
         if (
