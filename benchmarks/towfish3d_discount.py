@@ -9,8 +9,14 @@ is the undiscounted one on (A − α/2 I, B); in the model's nondimensional time
 discounts a slow (0.5 m/s) fish's transients far more than a fast one's. :func:`discounted_lqr_gain` designs the
 independent lateral and longitudinal LQRs (``lqr3d:all``'s structure and cost) that way at one speed; each row is
 that controller, clipped as ``lqr3d:all``, on suite3d_v1's episodes (the first ``--episodes`` seeds of each
-scenario, paired with ``lqr3d:all``): mean J, its ratio to ``lqr3d:all``'s, and the pooled ratio of the goal
-scenarios (summed mean J, as ``towfish evaluate``'s "goal (pooled)").
+scenario, paired with ``lqr3d:all``): mean J, its ratio to ``lqr3d:all``'s with the paired BCa 95 % CI, and the
+same pooled over the goal scenarios (as ``towfish evaluate``'s "goal (pooled)").
+
+    python benchmarks/towfish3d_discount.py --speed 0.5 --gamma 0.99 --gamma 0.995 \
+        --model-selection configs/ppo_residual_3d_sampling_linear.yaml
+
+runs the designs on a 3-D training config's model-selection episodes instead (its eval env reseeded with
+``eval_seed``, ``n_eval_episodes``, as the EvalCallback runs them): the ratio over the first half and over all.
 """
 
 from __future__ import annotations
@@ -20,6 +26,7 @@ import math
 
 import numpy as np
 
+from towfish_agents.evaluation.metrics import ratio_of_means_ci
 from towfish_agents.evaluation.rollout import run_scenario
 from towfish_agents.evaluation.scenarios import load_suite
 from towfish_agents.evaluation.specs import Entry
@@ -71,13 +78,47 @@ class DiscountedLQR3D(LQR3DPolicy):
         return discounted_lqr_gain(speed, self.gamma, self.params)
 
 
+def _cell(j: np.ndarray, j_ref: np.ndarray) -> str:
+    """Mean J and its paired ratio to the reference's with the BCa 95 % CI (as `towfish evaluate`)."""
+    ratio, lo, hi = ratio_of_means_ci(j, j_ref)
+    return f"{j.mean():.3f} ({ratio:.4f} [{lo:.4f}, {hi:.4f}])"
+
+
+def model_selection_ratios(config: str, gammas: list[float]) -> None:
+    """Print each design's mean-J ratio to ``lqr3d:all`` on ``config``'s model-selection episodes."""
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.evaluation import evaluate_policy
+
+    from towfish_agents.common.config import load_config
+
+    cfg = load_config(config)
+    env_id, kwargs = cfg.training_env()
+    costs = {}
+    for label, policy in [("lqr3d:all", LQR3DPolicy("all"))] + [(f"gamma={g:g}", DiscountedLQR3D(g)) for g in gammas]:
+        venv = make_vec_env(env_id, n_envs=1, seed=cfg.eval_seed, env_kwargs=kwargs)
+        venv.seed(cfg.eval_seed)
+        rewards, _ = evaluate_policy(policy, venv, n_eval_episodes=cfg.n_eval_episodes, return_episode_rewards=True)
+        venv.close()
+        costs[label] = -np.asarray(rewards)
+        n, half = len(costs[label]), len(costs[label]) // 2
+        ratio = {k: costs[label][:k].mean() / costs["lqr3d:all"][:k].mean() for k in (half, n)}
+        print(f"{config}: {label}: mean J {costs[label].mean():.4f}; ratio to lqr3d:all over the first {half} "
+              f"episodes {ratio[half]:.4f}, over all {n} {ratio[n]:.4f}", flush=True)  # fmt: skip
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--speed", type=float, action="append", required=True)
+    parser.add_argument("--speed", type=float, action="append")
     parser.add_argument("--gamma", type=float, action="append", required=True)
     parser.add_argument("--scenario", action="append", help="suite3d_v1 scenario ids (default: the goal's)")
     parser.add_argument("--episodes", type=int, default=50)
+    parser.add_argument("--model-selection", metavar="CONFIG", help="a 3-D training config's selection episodes")
     args = parser.parse_args(argv)
+    if args.model_selection:
+        model_selection_ratios(args.model_selection, args.gamma)
+        return 0
+    if not args.speed:
+        parser.error("give --speed (or --model-selection CONFIG)")
     suite = load_suite("suite3d_v1")
     only = args.scenario or list(suite.goal_scenarios)
     policies = [("lqr3d:all", LQR3DPolicy("all"))] + [(f"gamma={g:g}", DiscountedLQR3D(g)) for g in args.gamma]
@@ -92,9 +133,9 @@ def main(argv: list[str] | None = None) -> int:
         base = costs["lqr3d:all"]
         goal = [sc.id for sc in scenarios if sc.id in suite.goal_scenarios]
         for label, _ in policies:
-            cells = [f"{costs[label][s].mean():.3f} ({costs[label][s].mean() / base[s].mean():.4f})" for s in only]
-            pooled = sum(costs[label][s].mean() for s in goal) / sum(base[s].mean() for s in goal) if goal else np.nan
-            print(f"| {speed:g} | {label} | " + " | ".join(cells) + f" | {pooled:.4f} |", flush=True)
+            cells = [_cell(costs[label][s], base[s]) for s in only]
+            pooled = _cell(*(np.concatenate([c[s] for s in goal]) for c in (costs[label], base))) if goal else "–"
+            print(f"| {speed:g} | {label} | " + " | ".join(cells) + f" | {pooled} |", flush=True)
     return 0
 
 
