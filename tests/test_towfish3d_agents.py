@@ -316,15 +316,10 @@ def test_zero_init_training_starts_at_the_lqr(tmp_path):
                 seen.append(self.model.policy.predict(obs, deterministic=True)[0])
             return True
 
-    for zero in (False, True):
-        data = {**_smoke(), "residual": {"controller": "lqr3d", "scale": 0.3, "zero_init": zero}, "n_timesteps": 128}
-        cfg = parse_config(data)
-        assert cfg.residual.zero_init is zero
-        seen.clear()
-        train(cfg, tmp_path / f"run_{zero}", progress_bar=False, extra_callbacks=[FirstRollout()])
-        actions = np.concatenate(seen)
-        assert len(actions) >= 64
-        if zero:
-            np.testing.assert_array_equal(actions, 0.0)
-        else:
-            assert np.abs(actions).max() > 0
+    data = {**_smoke(), "residual": {"controller": "lqr3d", "scale": 0.3, "zero_init": True}, "n_timesteps": 128}
+    cfg = parse_config(data)
+    assert cfg.residual.zero_init
+    train(cfg, tmp_path / "run", progress_bar=False, extra_callbacks=[FirstRollout()])
+    actions = np.concatenate(seen)
+    assert len(actions) >= 64
+    np.testing.assert_array_equal(actions, 0.0)  # SB3's own init is not (the test above)
