@@ -34,6 +34,8 @@ def _smoke() -> dict:
 # Config
 def test_3d_configs_parse_and_name_their_env():
     names = ("ppo_residual_3d_sampling", "ppo_residual_3d_sampling_strong", "ppo_residual_3d_search", "ppo_3d_search")
+    second_round = ("zero", "g995", "linear", "linear_g999", "linear_sde")
+    names += (*(f"ppo_residual_3d_sampling_{n}" for n in second_round), "sac_residual_3d_sampling_linear")
     for name in names:
         cfg = load_config(CONFIGS / f"{name}.yaml")
         env_id, kwargs = cfg.training_env()
