@@ -34,7 +34,6 @@ error messages.
 
 from __future__ import annotations
 
-import difflib
 import functools
 import inspect
 import re
@@ -45,7 +44,6 @@ from pathlib import Path
 from typing import Annotated, Any, ClassVar, Literal
 
 from pydantic import (
-    BaseModel,
     BeforeValidator,
     Field,
     ValidationError,
@@ -73,6 +71,7 @@ from towfish_agents.common.config_sections import (
     _Strict,
     _to_float,
     count_arg,
+    format_validation_errors,
 )
 from towfish_agents.common.yaml_io import UniqueKeyLoader
 
@@ -547,44 +546,6 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-# ---------------------------------------------------------------------------------------------
-def _model_at(cls: type[BaseModel], loc: tuple) -> type[BaseModel] | None:
-    """The pydantic model class that owns the key at ``loc[:-1]`` (for listing allowed keys)."""
-    for part in loc[:-1]:
-        field = cls.model_fields.get(part) if isinstance(part, str) else None
-        if field is None:
-            return None
-        candidates = [a for a in getattr(field.annotation, "__args__", (field.annotation,)) if isinstance(a, type)]
-        models = [a for a in candidates if issubclass(a, BaseModel)]
-        if not models:
-            return None
-        cls = models[0]
-    return cls
-
-
-def _format_errors(source: str, cls: type[BaseModel], error: ValidationError) -> str:
-    by_key: dict[str, list[str]] = {}
-    for err in error.errors():
-        # Drop pydantic's union-branch tags ("list[int]", "function-after[...]") from the location.
-        loc = tuple(p for p in err["loc"] if not (isinstance(p, str) and ("[" in p or "(" in p)))
-        key = ".".join(str(p) for p in loc) or "(top level)"
-        if err["type"] == "extra_forbidden":
-            owner = _model_at(cls, loc)
-            allowed = sorted(owner.model_fields) if owner else []
-            close = difflib.get_close_matches(str(loc[-1]), allowed, n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
-            by_key.setdefault(key, []).append(f"unknown key{hint}; allowed keys: {', '.join(allowed)}")
-            continue
-        msg = err["msg"].removeprefix("Value error, ")
-        given = err.get("input")
-        if not (isinstance(given, dict) or err["type"] == "missing" or "got " in msg):
-            msg += f" (got {given!r})"
-        if msg not in by_key.setdefault(key, []):
-            by_key[key].append(msg)
-    lines = [f"  {key}: " + "; or ".join(msgs) for key, msgs in by_key.items()]
-    return f"{source}: invalid training config\n" + "\n".join(lines)
-
-
 def parse_config(data: Any, source: str = "<config>") -> TrainConfig:
     """Validate a config mapping; raise :class:`ConfigError` naming ``source``, the key and what is allowed."""
     if not isinstance(data, dict):
@@ -596,7 +557,7 @@ def parse_config(data: Any, source: str = "<config>") -> TrainConfig:
     try:
         return cls.model_validate(data)
     except ValidationError as exc:
-        raise ConfigError(_format_errors(source, cls, exc)) from None
+        raise ConfigError(format_validation_errors(f"{source}: invalid training config", cls, exc)) from None
 
 
 def read_yaml(path: str | Path) -> Any:

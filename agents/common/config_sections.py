@@ -17,7 +17,16 @@ import math
 import re
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationInfo, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    ValidationError,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
 
 from towfish_env.physics.parameters import SPEED_RANGE, ActuatorLimits, Disturbances, TowFishParams
 
@@ -36,6 +45,7 @@ __all__ = [
     "Schedule",
     "Speed",
     "count_arg",
+    "format_validation_errors",
 ]
 
 ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu", "gelu", "silu")
@@ -429,3 +439,42 @@ class EnvConfig(BaseModel):
         if isinstance(out.get("speed"), tuple):
             out["speed"] = tuple(out["speed"])
         return out
+
+
+def _model_at(cls: type[BaseModel], loc: tuple) -> type[BaseModel] | None:
+    """The pydantic model class that owns the key at ``loc[:-1]`` (for listing allowed keys)."""
+    for part in loc[:-1]:
+        field = cls.model_fields.get(part) if isinstance(part, str) else None
+        if field is None:
+            return None
+        candidates = [a for a in getattr(field.annotation, "__args__", (field.annotation,)) if isinstance(a, type)]
+        models = [a for a in candidates if issubclass(a, BaseModel)]
+        if not models:
+            return None
+        cls = models[0]
+    return cls
+
+
+def format_validation_errors(title: str, cls: type[BaseModel], error: ValidationError) -> str:
+    """``title`` and one line per offending key of ``error`` (raised validating ``cls``): what was wrong, what
+    was given, and for an unknown key the allowed keys and the closest one."""
+    by_key: dict[str, list[str]] = {}
+    for err in error.errors():
+        # Drop pydantic's union-branch tags ("list[int]", "function-after[...]") from the location.
+        loc = tuple(p for p in err["loc"] if not (isinstance(p, str) and ("[" in p or "(" in p)))
+        key = ".".join(str(p) for p in loc) or "(top level)"
+        if err["type"] == "extra_forbidden":
+            owner = _model_at(cls, loc)
+            allowed = sorted(owner.model_fields) if owner else []
+            close = difflib.get_close_matches(str(loc[-1]), allowed, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            by_key.setdefault(key, []).append(f"unknown key{hint}; allowed keys: {', '.join(allowed)}")
+            continue
+        msg = err["msg"].removeprefix("Value error, ")
+        given = err.get("input")
+        if not (isinstance(given, dict) or err["type"] == "missing" or "got " in msg):
+            msg += f" (got {given!r})"
+        if msg not in by_key.setdefault(key, []):
+            by_key[key].append(msg)
+    lines = [f"  {key}: " + "; or ".join(msgs) for key, msgs in by_key.items()]
+    return title + "\n" + "\n".join(lines)
