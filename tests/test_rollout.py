@@ -89,3 +89,45 @@ def test_bad_calls_are_clear_errors():
         run_episodes(LQRPolicy(), [env], [])
     with pytest.raises(ValueError, match="max_episode_steps"):
         run_episodes(LQRPolicy(), [env.unwrapped], [0])
+
+
+class _FailingSolver:
+    """An LQR that counts a failed "solve" on the steps its ``fail_when`` picks (an MPC's ``failures`` counter)."""
+
+    def __init__(self, fail_when) -> None:
+        self.lqr, self.fail_when, self.failures = LQRPolicy("both"), fail_when, 0
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        obs = np.asarray(obs)
+        for row in obs.reshape(-1, obs.shape[-1]):
+            self.failures += int(self.fail_when(row))
+        return self.lqr.predict(obs, deterministic=deterministic)
+
+
+def test_solver_failures_are_counted_per_episode_apart_from_terminated_episodes():
+    """Three episodes on two lanes in lockstep: each failed solve is counted to the episode whose observation was
+    solved for (the same counts as each episode run alone), the ``failures`` column stays the terminated
+    episodes, and the table shows the solves beside it."""
+    from towfish_agents.evaluation.metrics import summarize
+    from towfish_agents.evaluation.reports import speed_table_md
+
+    make = lambda: gym.make("TowFish-v0", speed=3.0, max_episode_steps=20, kick_rate=2.0)  # noqa: E731  (seeds differ)
+    seeds, options = [1, 2, 3], {"initial_pitch_deg": 15.0}
+    policy = _FailingSolver(lambda row: row[2] > 0.0)  # "fails" whenever the pitch rate is positive
+    batch = run_episodes(policy, [make(), make()], seeds, options)
+    alone = [int(run_episodes(policy, [make()], [s], options).solver_failures[0]) for s in seeds]
+    assert batch.solver_failures is not None and batch.solver_failures.tolist() == alone
+    assert len(set(alone)) > 1 and policy.failures == 2 * sum(alone)  # the seeds' kicks make the counts differ
+    assert not batch.failed.any()
+    eps = episode_metrics(batch)
+    assert [e["solver_failures"] for e in eps] == [float(v) for v in alone]
+    lqr = episode_metrics(run_episodes(LQRPolicy("both"), [make()], seeds[:1], options))
+    assert math.isnan(lqr[0]["solver_failures"])  # no solver: nothing to count
+    rows = summarize({(3.0, "pitch15", "mpc"): eps, (3.0, "pitch15", "lqr"): lqr})
+    assert (rows[0]["failures"], rows[0]["solver_failures"], rows[0]["solves"]) == (0, sum(alone), 60)
+    assert math.isnan(rows[1]["solver_failures"])
+    for r in rows:
+        r["scenario_settling"] = False
+    table = speed_table_md(rows, 3.0)
+    assert "| failures | solver failures |" in table
+    assert f"| 0/3 | {sum(alone)}/60 |" in table and "| 0/1 | – |" in table

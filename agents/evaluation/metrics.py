@@ -112,6 +112,7 @@ def episode_metrics(
             "rms_force_N": rms(tr["u_mbar_N"][1:]),
             "failed": bool(batch.failed[i]),
             "steps": int(batch.steps[i]),
+            "solver_failures": math.nan if batch.solver_failures is None else float(batch.solver_failures[i]),
         }
         for k in dict.fromkeys((*FLAG_KEYS, *fl)):  # a flag the env does not report: NaN
             row[k] = 100.0 * float(np.mean(fl[k])) if k in fl and fl[k].size else math.nan
@@ -240,6 +241,9 @@ def summarize(results: dict[tuple[float, str, str], list[dict]]) -> list[dict[st
             row[key] = m
             row[key + "_ci95"] = h
         row["failures"] = int(sum(e["failed"] for e in eps))
+        solver = [e.get("solver_failures", math.nan) for e in eps]
+        row["solver_failures"] = int(sum(solver)) if solver and all(math.isfinite(v) for v in solver) else math.nan
+        row["solves"] = int(sum(e["steps"] for e in eps)) if math.isfinite(row["solver_failures"]) else math.nan
         rows.append(row)
     return rows
 

@@ -25,7 +25,8 @@ def speed_table_md(rows: list[dict], speed: float, settling_note: bool = True) -
     metrics = METRICS
     if any("rms_roll_deg" in r for r in rows if r["speed"] == speed):  # TowFish3D-v0: the lateral columns too
         metrics = (*METRICS, *METRICS_3D)
-    header = ["scenario", "policy", "n", *[h for _, h, _ in metrics], "failures"]
+    solver = any(math.isfinite(r.get("solver_failures", math.nan)) for r in rows if r["speed"] == speed)
+    header = ["scenario", "policy", "n", *[h for _, h, _ in metrics], "failures", *(["solver failures"] * solver)]
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join(["---"] * 3 + ["---:"] * (len(header) - 3)) + "|"]
     for r in rows:
         if r["speed"] != speed:
@@ -37,6 +38,9 @@ def speed_table_md(rows: list[dict], speed: float, settling_note: bool = True) -
             else:
                 cells.append(fmt_ci(r[key], r[key + "_ci95"], fmt))
         cells.append(f"{r['failures']}/{r['n']}")
+        if solver:  # an MPC's failed solves over all its steps; – for a policy without a solver
+            done = math.isfinite(r.get("solver_failures", math.nan))
+            cells.append(f"{r['solver_failures']}/{r['solves']}" if done else "–")
         lines.append("| " + " | ".join(cells) + " |")
     out = "\n".join(lines) + "\n"
     if settling_note:
@@ -46,6 +50,11 @@ def speed_table_md(rows: list[dict], speed: float, settling_note: bool = True) -
             "of the initial 15°. Saturation columns: % of control steps with the fin at its angle limit, fin "
             "slew-rate limited, moving-mass force at its limit, mass on a rail stop. RMS δS, u_m̄: control effort.\n"
         )
+        if solver:
+            out += (
+                "Failures: episodes that terminated (left the safe envelope); solver failures: an MPC's steps whose "
+                "solve failed (its fallback action applied), of all its steps.\n"
+            )
     return out
 
 

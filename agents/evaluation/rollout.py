@@ -67,6 +67,9 @@ class EpisodeBatch:
     flags: dict[str, np.ndarray]
     dt: float
     scenario: Scenario | None = None
+    solver_failures: np.ndarray | None = None
+    """Per episode, the steps whose solve failed, for a policy that counts them (an MPC's ``failures``: IPOPT did
+    not converge and a fallback action was applied); None for a policy without a solver."""
 
     @property
     def time(self) -> np.ndarray:
@@ -114,6 +117,9 @@ def run_episodes(
     horizon = envs[0].spec.max_episode_steps if envs[0].spec is not None else None
     if horizon is None:
         raise ValueError("the envs need a max_episode_steps (gym.make sets it for TowFish-v0)")
+    counter = solver_failure_count(policy)
+    if counter is not None:  # one predict per lane, so that each failed solve is counted to its episode
+        batched = False
     if batched is None:
         batched = predicts_batches(policy, n_act, envs[0].observation_space.shape[0])
     env_warning = getattr(policy, "env_warning", None)  # a trained agent: is this its env?
@@ -135,6 +141,7 @@ def run_episodes(
     cost, raw_cost = np.zeros(n), np.zeros(n)
     steps = np.zeros(n, dtype=int)
     failed = np.zeros(n, dtype=bool)
+    solver_failures = None if counter is None else np.zeros(n, dtype=int)
     obs = np.empty((lanes, envs[0].observation_space.shape[0]), dtype=np.float32)
     episode = np.full(lanes, -1)  # the episode each lane runs; -1: idle
     t = np.zeros(lanes, dtype=int)
@@ -155,7 +162,19 @@ def run_episodes(
             break
         if stateful:
             state_in = None if lane_state is None else lane_state[idx]
-            act, state_out = policy.predict(obs[idx], state=state_in, episode_start=fresh[idx], deterministic=True)
+            if solver_failures is None:
+                act, state_out = policy.predict(obs[idx], state=state_in, episode_start=fresh[idx], deterministic=True)
+            else:  # one lane at a time, so that each failed solve is counted to its episode
+                act, state_out = [], []
+                for r, j in enumerate(idx):
+                    before = solver_failure_count(policy)
+                    one = None if state_in is None else state_in[r : r + 1]
+                    a_j, s_j = policy.predict(
+                        obs[j : j + 1], state=one, episode_start=fresh[j : j + 1], deterministic=True
+                    )
+                    solver_failures[episode[j]] += solver_failure_count(policy) - before
+                    act.append(np.asarray(a_j).reshape(n_act))
+                    state_out.append(np.asarray(s_j, dtype=float).reshape(-1))
             state_out = np.asarray(state_out, dtype=float).reshape(idx.size, -1)
             if lane_state is None:
                 lane_state = np.zeros((lanes, state_out.shape[1]))
@@ -165,7 +184,13 @@ def run_episodes(
         elif batched:
             actions = np.asarray(policy.predict(obs[idx], deterministic=True)[0]).reshape(idx.size, n_act)
         else:
-            actions = np.stack([np.asarray(policy.predict(obs[j], deterministic=True)[0]).reshape(n_act) for j in idx])
+            rows = []
+            for j in idx:
+                before = solver_failure_count(policy)
+                rows.append(np.asarray(policy.predict(obs[j], deterministic=True)[0]).reshape(n_act))
+                if solver_failures is not None:
+                    solver_failures[episode[j]] += solver_failure_count(policy) - before
+            actions = np.stack(rows)
         for a, lane in zip(actions, idx, strict=True):
             i, k = episode[lane], t[lane]
             obs[lane], reward, terminated, truncated, info = envs[lane].step(a)
@@ -182,7 +207,13 @@ def run_episodes(
                 if i + lanes < n:
                     start(lane, i + lanes)
     seed_array = np.array([-1 if s is None else int(s) for s in seeds])
-    return EpisodeBatch(label, seed_array, cost, raw_cost, steps, failed, traces, flags, dt, scenario)
+    return EpisodeBatch(label, seed_array, cost, raw_cost, steps, failed, traces, flags, dt, scenario, solver_failures)
+
+
+def solver_failure_count(policy: Any) -> int | None:
+    """The policy's running count of failed solves (an MPC's ``failures``), or None if it keeps none."""
+    count = getattr(policy, "failures", None)
+    return count if isinstance(count, int) and not isinstance(count, bool) else None
 
 
 def run_scenario(entry: Entry, scenario: Scenario) -> EpisodeBatch:

@@ -7,6 +7,7 @@ import csv
 import dataclasses
 import hashlib
 import json
+import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -440,6 +441,9 @@ def read_episodes(path: str | Path) -> ReusedEpisodes:
             try:
                 for k, v in row.items():
                     if k in ("speed", "scenario", "policy"):
+                        continue
+                    if v == "" and k not in ("seed", "steps", "failed"):  # a column written after this episode
+                        ep[k] = math.nan
                         continue
                     ep[k] = int(v) if k in ("seed", "steps") else (v == "True") if k == "failed" else float(v)
                 speed = float(row["speed"])

@@ -53,10 +53,11 @@ def markdown_table(rows: list[dict], first: str) -> str:
 
 
 def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
-    """Rows of dicts as CSV, floats with 6 significant digits (nothing written for no rows)."""
+    """Rows of dicts as CSV, floats with 6 significant digits (nothing written for no rows); the columns are every
+    row's keys in order of appearance, a key a row lacks an empty cell (episodes cached before a column existed)."""
     if not rows:
         return
-    keys = list(rows[0])
+    keys = list(dict.fromkeys(k for r in rows for k in r))
     with path.open("w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=keys)
         writer.writeheader()
