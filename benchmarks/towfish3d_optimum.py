@@ -7,16 +7,19 @@ a roll, a combined yaw + roll + pitch start, and a cross-current step from the t
 
 * ``lqr3d:all`` (the independent lateral and longitudinal LQRs side by side) and ``lqr3d:all:coupled`` (the
   full-state LQR), clipped to the limits;
-* the MPC (:class:`towfish_env.control.model_mpc.ModelMPCPolicy` on the 6-DOF model through the model interface,
-  :class:`~towfish_env.control.mpc.MPCConfig`'s horizon rules, the LQR's Riccati terminal cost; it knows the
-  limits, not the current);
+* the MPC (:func:`towfish_env.control.mpc3d.mpc3d_policy`: :class:`towfish_env.control.model_mpc.ModelMPCPolicy` on
+  the 6-DOF model through the model interface, :class:`~towfish_env.control.mpc.MPCConfig`'s horizon rules, the
+  LQR's Riccati terminal cost; it knows the limits, not the current) and ``mpc:current``, the same MPC estimating
+  the cross-current from its one-period prediction errors (the ``mpc3d:all:current`` spec);
 * J* (:func:`towfish_env.control.optimum.solve_model_episode`): the episode's NLP on the same model, warm-started
   from each controller's episode, replayed in the env. Checks that can fail: J* ≤ every controller's J (else
   the solve stopped at a poor local minimum), the replay in the env agreeing with the NLP's objective (``j_nlp``
   vs ``j_star``; the env's compiled period against the NLP's rounded servo); with ``--fine`` the NLP with 10
   RK4 sub-steps per period from J*'s actions, replayed, agrees with J*.
 
-Each finished case is kept in ``--cache`` (JSON) as it ends: an interrupted run resumes there.
+Each finished case is kept in ``--cache`` (JSON) as it ends: an interrupted run resumes there. A case's key names
+the MPC's revision (:data:`MPC_REVISION`); rows of earlier revisions stay in the cache and in the table (``--write``
+writes every cached row).
 """
 
 from __future__ import annotations
@@ -31,9 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
-from towfish_env.control.model_mpc import ModelMPCPolicy
 from towfish_env.control.mpc import MPCConfig
-from towfish_env.control.mpc3d import mpc3d_config
+from towfish_env.control.mpc3d import mpc3d_config, mpc3d_policy
 from towfish_env.control.optimum import Episode, InfeasibleEpisodeError, model_rollout, solve_model_episode
 from towfish_env.models.towfish3d import TOWFISH3D, LQR3DPolicy
 
@@ -46,7 +48,12 @@ CASES = {
     "current0.1": ({"current": 0.1, "current_time": 0.5}, {"initial_yaw_deg": 0.0, "initial_roll_deg": 0.0}),
 }
 """label -> (env kwargs, reset options); every case has ``kick_rate=0`` and ``actuators="all"``."""
-CONTROLLERS = ("mpc", "lqr3d:all", "lqr3d:all:coupled")
+CONTROLLERS = ("mpc", "mpc:current", "lqr3d:all", "lqr3d:all:coupled")
+MPC_REVISION = "path_hold"
+"""The MPC of the rows this script writes: its relaxed servo paths held to the env's ramp
+(:data:`towfish_env.control.mpc3d.PATH_HOLD`). Rows without a revision in their key are the MPC before it (paths free
+within each period; no ``mpc:current``)."""
+MPC_NAMES = {"mpc": "mpc3d:all", "mpc:current": "mpc3d:all:current"}
 J_STAR_OPTIONS = {"ipopt.max_iter": 300, "ipopt.mu_init": 1e-3, "ipopt.tol": 1e-6}
 """IPOPT for J*: a small initial barrier keeps the iterates near the (feasible) controller episodes it starts from
 (the adaptive barrier strategy wandered off feasibility on the 6-DOF NLP)."""
@@ -69,14 +76,14 @@ def mpc_config(speed: float) -> MPCConfig:
 
 
 def controller(name: str, speed: float):
-    if name == "mpc":
-        return ModelMPCPolicy(TOWFISH3D, "all", config=mpc_config(speed), servo_path=True)
+    if name in MPC_NAMES:  # the mpc3d spec's policy (its config at each observed speed is mpc_config's)
+        return mpc3d_policy("all", current=name == "mpc:current")
     return LQR3DPolicy("all", coupled=name.endswith(":coupled"))
 
 
 def run_case(label: str, speed: float, steps: int, fine: bool) -> dict:
     ep = episode(label, speed, steps)
-    row: dict = {"case": label, "speed": speed, "steps": steps, "load": load_average()}
+    row: dict = {"case": label, "speed": speed, "steps": steps, "mpc_revision": MPC_REVISION, "load": load_average()}
     warm = {}
     for name in CONTROLLERS:
         policy = controller(name, speed)
@@ -86,10 +93,11 @@ def run_case(label: str, speed: float, steps: int, fine: bool) -> dict:
         row[f"J[{name}]"] = ro.cost
         row[f"stop_hits[{name}]"] = ro.stop_hits
         row[f"failed[{name}]"] = ro.terminated
-        if name == "mpc":
-            row["mpc_cpu_s"] = time.process_time() - t0
-            row["mpc_solver_failures"] = policy.failures
-            row["mpc_iter_median"] = float(np.median(policy.iterations))
+        if name in MPC_NAMES:
+            tag = "mpc" if name == "mpc" else "mpc_current"
+            row[f"{tag}_cpu_s"] = time.process_time() - t0
+            row[f"{tag}_solver_failures"] = policy.failures
+            row[f"{tag}_iter_median"] = float(np.median(policy.iterations))
         if not ro.terminated:
             warm[name] = ro.actions
     t0 = time.process_time()
@@ -123,9 +131,10 @@ def write_table(rows: list[dict], out: Path, command: str, loads: list[str]) -> 
         writer = csv.DictWriter(f, fieldnames=keys)
         writer.writeheader()
         writer.writerows(rows)
-    cols = ["case", "speed", "steps", "j_star", "j_nlp", "j_relax", "gap_relax_pct", "J/J*[mpc]",
-            "J/J*[lqr3d:all]", "J/J*[lqr3d:all:coupled]", "jstar_below_all", "jstar_start", "active",
-            "mpc_solver_failures", "mpc_cpu_s", "jstar_cpu_s"]  # fmt: skip
+    cols = ["case", "speed", "steps", "mpc_revision", "j_star", "j_nlp", "j_relax", "gap_relax_pct", "J/J*[mpc]",
+            "J/J*[mpc:current]", "J/J*[lqr3d:all]", "J/J*[lqr3d:all:coupled]", "jstar_below_all", "jstar_start",
+            "active", "mpc_solver_failures", "mpc_current_solver_failures", "mpc_cpu_s", "mpc_current_cpu_s",
+            "jstar_cpu_s"]  # fmt: skip
     if any("fine_rel_diff" in r for r in rows):
         cols.insert(8, "fine_rel_diff")
 
@@ -162,22 +171,24 @@ def main() -> None:
     loads, rows = [load_average()], []
     for speed in args.speeds:
         for label in args.cases:
-            key = f"{label}|{speed}|{args.steps}|fine={args.fine}"
+            key = f"{label}|{speed}|{args.steps}|fine={args.fine}|mpc={MPC_REVISION}"
             if key not in cache:
                 cache[key] = run_case(label, speed, args.steps, args.fine)
                 args.cache.parent.mkdir(parents=True, exist_ok=True)
                 args.cache.write_text(json.dumps(cache, indent=1, default=float))
             rows.append(cache[key])
             r = rows[-1]
-            print(f"{label} {speed} m/s: J* {r['j_star']:.6g}, J/J* mpc {r['J/J*[mpc]']:.4f} lqr "
-                  f"{r['J/J*[lqr3d:all]']:.4f} coupled {r['J/J*[lqr3d:all:coupled]']:.4f}", flush=True)  # fmt: skip
+            print(f"{label} {speed} m/s: J* {r['j_star']:.6g}, J/J* mpc {r['J/J*[mpc]']:.4f} mpc:current "
+                  f"{r['J/J*[mpc:current]']:.4f} lqr {r['J/J*[lqr3d:all]']:.4f} coupled "
+                  f"{r['J/J*[lqr3d:all:coupled]']:.4f}", flush=True)  # fmt: skip
     loads.append(load_average())
     command = "nice python -u benchmarks/towfish3d_optimum.py " + " ".join(
         [f"--steps {args.steps}", "--speeds", *map(str, args.speeds), "--cases", *args.cases,
          *(["--fine"] if args.fine else []), "--write"]
     )  # fmt: skip
-    if args.write:
-        write_table(rows, args.out, command, loads)
+    if args.write:  # every cached row (earlier runs and revisions too), this run's marked by its command
+        every = sorted(cache.values(), key=lambda r: (r.get("mpc_revision", ""), r["steps"], -r["speed"], r["case"]))
+        write_table(every, args.out, command, loads)
         print(f"wrote {args.out}.csv/.md")
     else:
         print("not written (pass --write)")

@@ -90,3 +90,84 @@ def test_small_multiples_of_a_towfish3d_scenario_draw_the_longitudinal_limits(tm
                   progress=False, auto_reference=False)  # fmt: skip
     path = plot_small_multiples(list(ev.batches.values()), tmp_path / "grid.png")
     assert path.stat().st_size > 0
+
+
+def _short_mpc(**kwargs) -> ModelMPCPolicy:
+    """A 5-period MPC on the rudder and the lateral mass at 3 m/s (cheap to build and solve)."""
+    from towfish_env.control.mpc import MPCConfig
+
+    cfg = MPCConfig(horizon=5, substep_budget=None, n_substeps=2, model_substeps=2, step_time_units=0.0,
+                    max_cpu_time=60.0)  # fmt: skip
+    return ModelMPCPolicy(TOWFISH3D, "lateral", config=cfg, **kwargs)
+
+
+@pytest.mark.slow
+def test_the_relaxed_mpc_commands_the_rudder_its_env_problem_would() -> None:
+    """From a 2 cm track offset at 3 m/s (a small signal: the servo's rate limit does not bind in the env) the MPC
+    on the servo-path relaxation commands the rudder the MPC on the env problem (the servo ramp itself) does, to
+    10 %, with its paths held to the ramp (``path_hold``); with free paths it swung the rudder inside the first
+    period and commanded a fraction of it."""
+    from towfish_env.control.mpc3d import PATH_HOLD
+
+    speed = 3.0
+    xt = np.zeros(15)
+    xt[7] = 0.01  # y / l
+    x = xt / TOWFISH3D.state_scale(TOWFISH3D.default_params(), speed)
+    env_problem = _short_mpc(servo_path=False).act(x, speed)
+    held = _short_mpc(servo_path=True, path_hold=PATH_HOLD).act(x, speed)
+    free = _short_mpc(servo_path=True).act(x, speed)
+    assert abs(env_problem[0]) > 0.01  # the rudder acts
+    assert abs(held[0] - env_problem[0]) <= 0.1 * abs(env_problem[0])
+    assert abs(held[1] - env_problem[1]) <= 0.1 * abs(env_problem[1])
+    assert abs(free[0]) < 0.5 * abs(env_problem[0])  # the defect the hold removes
+
+
+def test_path_hold_is_refused_off_the_relaxation_or_negative() -> None:
+    from towfish_env.control.model_mpc import ModelProblem
+
+    base = (TOWFISH3D, TOWFISH3D.default_params(), TOWFISH3D.default_limits(), 3.0, 5, "lateral")
+    with pytest.raises(ValueError, match="path_hold needs servo_path"):
+        ModelProblem(*base, path_hold=1.0)
+    with pytest.raises(ValueError, match="path_hold must be a finite number >= 0"):
+        ModelProblem(*base, servo_path=True, path_hold=-1.0)
+    assert ModelProblem(*base, servo_path=True, path_hold=100.0).path_hold == 100.0
+
+
+@pytest.mark.slow
+def test_the_mpc_estimates_the_cross_current_from_its_prediction_errors() -> None:
+    """In TowFish3D-v0 with a 0.1 m/s cross-current from 0.3 s, the estimate is 0 before the current (the model
+    predicts the env's period) and the env's current (its info, to 2 %) from the period after it switched on; the
+    recurrent state carries it as the policy's own memory does."""
+    import gymnasium as gym
+
+    import towfish_env  # noqa: F401
+
+    policy = _short_mpc(servo_path=True, path_hold=100.0, estimate_disturbances=True)
+    assert policy.stateful
+    env = gym.make("TowFish3D-v0", speed=3.0, actuators="lateral", kick_rate=0.0, current=0.1, current_time=0.3)
+    obs, _ = env.reset(seed=0, options={"initial_yaw_deg": 5.0, "initial_roll_deg": 0.0})
+    policy.reset_episodes()
+    currents, state = [], None
+    for _ in range(6):
+        action, state = policy.predict(obs, state=state)
+        obs, _, _, _, info = env.step(action)
+        currents.append(info["current_m_s"])
+    est = np.array(policy.estimates).ravel()
+    # the estimate at step k is of the period before it: the current the env applied over period k - 1 (to the
+    # model's prediction error without a current: ~1e-4 m/s, the rounded servo clip and 2 RK4 sub-steps, not 5)
+    assert est[0] == 0.0
+    np.testing.assert_allclose(est[:4], [0.0, 0.0, 0.0, 0.0], atol=5e-4)
+    np.testing.assert_allclose(est[4:], currents[3:5], atol=2e-3)
+    assert min(currents[3:5]) == 0.1
+    # the state is each row's memory: the same state gives the same estimate though the policy's own memory moved
+    # on with the first call; a row without memory (NaN) starts at 0, beside one with it
+    policy.predict(obs, state=state)
+    policy.predict(obs, state=state)
+    assert policy.estimates[-1].tolist() == policy.estimates[-2].tolist()
+    assert abs(policy.estimates[-1][0] - 0.1) < 2e-3
+    _, states = policy.predict(np.stack([obs, obs]), state=np.stack([np.full_like(state, np.nan), state]))
+    assert policy.estimates[-2].tolist() == [0.0] and abs(policy.estimates[-1][0] - 0.1) < 2e-3
+    assert states.shape == (2, policy.state_size) and np.all(np.isfinite(states))
+    # a new episode forgets the estimate
+    policy.predict(obs, state=state, episode_start=np.array([True]))
+    assert policy.estimates[-1].tolist() == [0.0]

@@ -65,6 +65,14 @@ class ModelProblem:
     """The relaxation: the servo angles at the RK4 stage times (every half sub-step) are decision variables within
     the angle limits, moving at most δ̇max h/2 between stages (linear constraints). Every env ramp sampled there
     satisfies them, so the relaxation's minimum is ≤ the env problem's; its servo-column actions are unused (0)."""
+    path_hold: float = 0.0
+    """Weight ρ of a penalty ρ · r_c · mean_m (p_m − p_end)² Δt̃/2 per period and servo (r_c its input weight, p_m the
+    servo path's stage angles, p_end the angle it ends the period at, which the env is commanded): among the
+    rate-limited paths ending at p_end the one that makes it 0 soonest is the env's ramp (full rate toward the
+    command, then hold), so with ρ > 0 the relaxation's paths are pulled onto what the env does. Without it
+    (ρ = 0, the lower bound J* needs) the input cost sees only the end angle and a relaxed path may swing the servo
+    within a period at no cost and end near 0: a plan the env cannot fly (an MPC commanding that end angle gets
+    little of the swing's effect). ``servo_path`` only."""
     servo_smoothing: float = SMOOTHING
     """Corner radius of the servo clip as a fraction of the largest move per sub-step (twice differentiable for
     IPOPT; replayed in the env the optimum is judged by the env's exact clip); 0: the exact clip."""
@@ -83,6 +91,10 @@ class ModelProblem:
                 raise ValueError(f"{name} must be a positive number of seconds, got {value!r}")
         if not 0.0 <= self.servo_smoothing <= 10.0:
             raise ValueError(f"servo_smoothing must be in [0, 10], got {self.servo_smoothing!r}")
+        if not (math.isfinite(self.path_hold) and self.path_hold >= 0.0):
+            raise ValueError(f"path_hold must be a finite number >= 0, got {self.path_hold!r}")
+        if self.path_hold > 0.0 and not self.servo_path:
+            raise ValueError("path_hold needs servo_path (it weights the relaxation's servo paths)")
         if not 0.0 <= self.stop_margin < 1.0:
             raise ValueError(f"stop_margin must be in [0, 1), got {self.stop_margin!r}")
         if self.servo_path and (
@@ -194,6 +206,12 @@ def period_function(problem: ModelProblem, dt: float, n_substeps: int) -> ca.Fun
     q, r = np.asarray(m.default_q, float), np.asarray(m.default_r, float)
     weight = 0.5 * dt / m.time_scale(p, problem.speed)
     residuals = ca.vertcat(np.sqrt(q * weight) * xt, np.sqrt(r * weight) * ut)  # cost = ‖residuals‖²
+    if path is not None and problem.path_hold > 0.0:  # the stage angles' distance from the period's end angle
+        hold = []
+        for i, (c, _) in enumerate(servos):
+            w_c = np.sqrt(problem.path_hold * r[c] * weight / n_half) * float(tu[c])
+            hold += [w_c * (path[i * n_half + m] - path[i * n_half + n_half - 1]) for m in range(n_half - 1)]
+        residuals = ca.vertcat(residuals, *hold)
     s_next = ca.vertcat(xt, *[u_end[c] for c, _ in servos])
     ins, names = [s, a, d], ["s", "a", "d"]
     outs, out_names = (
@@ -225,9 +243,11 @@ class ModelTranscription:
         first_ns = problem.n_substeps if problem.first_substeps is None else problem.first_substeps
         same = first_dt == problem.dt and first_ns == problem.n_substeps
         self.step_first = self.step if same else period_function(problem, first_dt, first_ns)
-        ramp = dataclasses.replace(problem, servo_path=False)
+        ramp = dataclasses.replace(problem, servo_path=False, path_hold=0.0)
         self.ramp_step = period_function(ramp, problem.dt, problem.n_substeps) if problem.servo_path else self.step
         """The env problem's period (the servo ramp): what :meth:`rollout` simulates."""
+        self.env_period = self.ramp_step if problem.servo_path else self.step_first
+        """The first period as the env flies it (its servo ramp, its own length and sub-steps)."""
         nodes = ca.MX.sym("nodes", nn, n)
         acts = ca.MX.sym("acts", na, n)
         par = ca.MX.sym("par", nn + nd * n)
@@ -407,6 +427,8 @@ class ModelMPCPolicy:
         config: Any = None,
         servo_path: bool = False,
         config_at: Any = None,
+        path_hold: float = 0.0,
+        estimate_disturbances: bool = False,
     ) -> None:
         from towfish_env.control.mpc import MPCConfig
 
@@ -421,12 +443,24 @@ class ModelMPCPolicy:
         self.config = config
         self.config_at = config_at
         self.servo_path = bool(servo_path)
+        self.path_hold = float(path_hold)
+        self.estimate_disturbances = bool(estimate_disturbances)
+        self.stateful = self.estimate_disturbances
+        """The estimator's memory travels in SB3's recurrent ``state`` (:meth:`predict`)."""
+        self._previous: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        """speed -> (node, env action, disturbance estimate) of the last step: the estimator's memory."""
+        self._dist_jacobians: dict[float, ca.Function] = {}
+        self.estimates: list[np.ndarray] = []
+        """The disturbance estimate each step's plan used (``estimate_disturbances``)."""
         self.model = model
         self.actuators = next(iter(model.actuator_sets)) if actuators is None else actuators
         self.cols = list(model.check_actuators(self.actuators))
         self.params = model.default_params() if params is None else params
         self.limits = model.default_limits() if limits is None else limits
         self.n_act = len(self.cols)
+        n_node = ModelProblem(model, self.params, self.limits, 1.0, 1, self.actuators).n_node
+        self.state_size = n_node + self.n_act + model.disturbances.size
+        """Values of one row's estimator memory in :meth:`predict`'s state (node, env action, estimate)."""
         self.name = f"model_mpc:{model.name}:{self.actuators}"
         self._scale = model.action_scale(self.limits, self.actuators)
         self._problems: dict[float, tuple[ModelTranscription, np.ndarray]] = {}
@@ -459,7 +493,7 @@ class ModelMPCPolicy:
             m, self.params, self.limits, speed, cfg.horizon_at(scale, speed), self.actuators, dt=dt,
             n_substeps=n_sub, first_dt=None if alike else cfg.dt, first_substeps=None if alike else cfg.n_substeps,
             terminal=tuple(s_mat.ravel().tolist()) if cfg.terminal_cost else None, stop_margin=cfg.rail_margin,
-            servo_path=self.servo_path,
+            servo_path=self.servo_path, path_hold=self.path_hold if self.servo_path else 0.0,
         )  # fmt: skip
 
     def _transcription(self, speed: float) -> tuple[ModelTranscription, np.ndarray]:
@@ -469,20 +503,37 @@ class ModelMPCPolicy:
             self._problems[speed] = (ModelTranscription(problem, cfg.solver_options()), design.gain)
         return self._problems[speed]
 
-    def _cold_guess(self, tr: ModelTranscription, gain: np.ndarray, node0: np.ndarray) -> np.ndarray:
-        """The clipped LQR simulated on the NLP's own periods."""
+    def _cold_guess(self, tr: ModelTranscription, gain: np.ndarray, node0: np.ndarray, dist: np.ndarray) -> np.ndarray:
+        """The clipped LQR simulated on the NLP's own periods (with the disturbances ``dist``, (n_dist,))."""
         problem, m = tr.problem, self.model
         tx = m.state_scale(self.params, problem.speed)
         nodes, acts = [np.asarray(node0, float)], []
         for k in range(problem.n_steps):
             a = np.clip(-(gain @ (nodes[-1][: m.n_state] / tx)) / self._scale, -1.0, 1.0)
             acts.append(a)
-            nodes.append(tr.rollout(nodes[-1], a[None])[-1] if k == 0 else self._later(tr, nodes[-1], a))
+            period = tr.env_period if k == 0 else tr.ramp_step
+            nodes.append(np.array(period(nodes[-1], a, dist)[0]).ravel())
         return tr.pack(np.array(nodes), np.array(acts))
 
-    @staticmethod
-    def _later(tr: ModelTranscription, node: np.ndarray, a: np.ndarray) -> np.ndarray:
-        return np.array(tr.ramp_step(node, a, np.zeros(tr.problem.model.disturbances.size))[0]).ravel()
+    def _estimate(self, tr: ModelTranscription, speed: float, node0: np.ndarray) -> np.ndarray:
+        """The disturbance estimate d̂ (n_dist,) at ``node0``: the last estimate corrected by one Gauss-Newton step
+        on the last period's prediction error, min ‖node0 − F(node, a, d̂ + Δ)‖ over Δ (F the env's period on the
+        model; a disturbance held over one period is recovered in one step up to the model's curvature in it). An
+        error of ``warm_match`` or more (an unknown kick, another episode's state) leaves the estimate as it was."""
+        nd = self.model.disturbances.size
+        previous = self._previous.get(speed)
+        if previous is None:
+            return np.zeros(nd)
+        node, a, d = previous
+        error = node0 - np.array(tr.env_period(node, a, d)[0]).ravel()
+        if not np.max(np.abs(error)) < self.config.warm_match:
+            return d
+        if speed not in self._dist_jacobians:
+            s, u, dd = (ca.MX.sym(k, n) for k, n in (("s", tr.problem.n_node), ("a", tr.problem.n_act), ("d", nd)))
+            jac = ca.jacobian(tr.env_period(s, u, dd)[0], dd)
+            self._dist_jacobians[speed] = ca.Function("dist_jacobian", [s, u, dd], [jac])
+        jac = np.array(self._dist_jacobians[speed](node, a, d))
+        return d + np.linalg.lstsq(jac, error, rcond=None)[0]
 
     def act(self, x: np.ndarray, speed: float, applied: np.ndarray | None = None) -> np.ndarray:
         """Env action (n_act,) from the physical state ``x`` (and applied inputs) at ``speed``."""
@@ -490,6 +541,11 @@ class ModelMPCPolicy:
         tr, gain = self._transcription(speed)
         applied = np.zeros(self.model.n_input) if applied is None else np.nan_to_num(np.asarray(applied, float))
         node0 = tr.problem.node(x, applied)
+        d_hat = np.zeros(self.model.disturbances.size)
+        if self.estimate_disturbances:
+            d_hat = self._estimate(tr, speed, node0)
+            self.estimates.append(d_hat)
+        dist = np.tile(d_hat, (tr.problem.n_steps, 1))
         plan = self._plans.get(speed)
         lam_w = lam_g = None
         if plan is not None and np.max(np.abs(plan[0][1] - node0)) < self.config.warm_match:
@@ -498,9 +554,9 @@ class ModelMPCPolicy:
                 nodes, acts = np.vstack([nodes[1:], nodes[-1:]]), np.vstack([acts[1:], acts[-1:]])
             w0 = tr.pack(nodes, acts)
         else:
-            w0 = self._cold_guess(tr, gain, node0)
+            w0 = self._cold_guess(tr, gain, node0, d_hat)
         t0, c0 = time.perf_counter(), time.thread_time()
-        sol = tr.solve(node0, w0, None, lam_w, lam_g)
+        sol = tr.solve(node0, w0, dist, lam_w, lam_g)
         self.solve_times.append(time.perf_counter() - t0)
         self.solve_cpu.append(time.thread_time() - c0)
         self.iterations.append(sol.iterations)
@@ -508,25 +564,56 @@ class ModelMPCPolicy:
             self.failures += 1
             self.failure_status.append(sol.status)
             self._plans.pop(speed, None)
-            return np.clip(tr.unpack(w0, node0)[1][0], -1.0, 1.0)  # the guess's first action
-        self._plans[speed] = (sol.nodes, sol.actions, sol.lam_w, sol.lam_g)
-        return np.clip(sol.actions[0], -1.0, 1.0)
+            action = np.clip(tr.unpack(w0, node0)[1][0], -1.0, 1.0)  # the guess's first action
+        else:
+            self._plans[speed] = (sol.nodes, sol.actions, sol.lam_w, sol.lam_g)
+            action = np.clip(sol.actions[0], -1.0, 1.0)
+        if self.estimate_disturbances:
+            self._previous[speed] = (node0, action, d_hat)
+        return action
 
     def predict(
         self, observation: np.ndarray, state: Any = None, episode_start: Any = None, deterministic: bool = True
-    ) -> tuple[np.ndarray, None]:
-        """SB3-style: (action float32, None) for one observation or a batch."""
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        """SB3-style: (action float32, state) for one observation or a batch. Without ``estimate_disturbances`` the
+        state is None. With it (``stateful``) the state is each row's estimator memory (:attr:`state_size` values:
+        the last node, env action and disturbance estimate; NaN: none yet), as SB3's recurrent policies: pass it
+        back with ``episode_start`` and interleaved episodes keep their own estimates; ``state=None`` uses the
+        policy's own memory (one episode at a time, as :func:`towfish_env.control.optimum.model_rollout` runs)."""
         obs, single = self.model.observation_batch(observation)
         x, speed, applied = self.model.decode_obs(self.params, self.limits, obs)
-        if episode_start is not None and np.any(episode_start):
+        starts = np.zeros(len(obs), dtype=bool) if episode_start is None else np.asarray(episode_start, bool)
+        starts = np.broadcast_to(starts.reshape(-1), (len(obs),))
+        if np.any(starts):
             self._plans.clear()
-        rows = zip(x, speed, applied, strict=True)
-        actions = np.stack([self.act(xi, vi, ai) for xi, vi, ai in rows]).astype(np.float32)
-        return (actions[0] if single else actions), None
+            self._previous.clear()
+        memory = None
+        if self.stateful and state is not None:
+            memory = np.asarray(state, float).reshape(len(obs), self.state_size)
+        actions, states = [], []
+        for i, (xi, vi, ai) in enumerate(zip(x, speed, applied, strict=True)):
+            key = round(float(vi), 4)
+            if memory is not None:  # this row's own memory, not the last row's
+                self._previous.pop(key, None)
+                if not starts[i] and np.all(np.isfinite(memory[i])):
+                    nn = self.state_size - self.n_act - self.model.disturbances.size
+                    parts = np.split(memory[i], [nn, nn + self.n_act])
+                    self._previous[key] = (parts[0], parts[1], parts[2])
+            actions.append(self.act(xi, vi, ai))
+            if self.stateful:
+                kept = self._previous.get(key)
+                states.append(np.full(self.state_size, np.nan) if kept is None else np.concatenate(kept))
+        out = np.stack(actions).astype(np.float32)
+        if not self.stateful:
+            return (out[0] if single else out), None
+        st = np.stack(states)
+        return (out[0] if single else out), (st[0] if single else st)
 
     def reset_episodes(self) -> None:
-        """Forget the warm starts (the episode loop calls this before a batch of episodes)."""
+        """Forget the warm starts and the disturbance estimate (the episode loop calls this before a batch of
+        episodes)."""
         self._plans.clear()
+        self._previous.clear()
 
     def reset_stats(self) -> None:
         """Zero the solve statistics (``failures`` per episode: call it before each)."""
@@ -535,3 +622,4 @@ class ModelMPCPolicy:
         self.iterations.clear()
         self.failures = 0
         self.failure_status.clear()
+        self.estimates.clear()

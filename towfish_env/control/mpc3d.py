@@ -1,9 +1,12 @@
 """The nonlinear MPC of TowFish3D-v0: :class:`~towfish_env.control.model_mpc.ModelMPCPolicy` on the 6-DOF model.
 
 The settings of ``benchmarks/towfish3d_optimum.py``'s grid (docs/towfish3d.md, "The MPC and J* through the model
-interface") and of the ``mpc3d[:<actuators>]`` policy spec: the servo-path relaxation, every model step one env
-period, RK4 sub-steps by :class:`~towfish_env.control.mpc.MPCConfig`'s rule, the horizon below, IPOPT's caps
-MPCConfig's (2 s CPU per solve).
+interface") and of the ``mpc3d[:<actuators>[:current]]`` policy spec: the servo-path relaxation with its paths held
+to the env's ramp (:data:`PATH_HOLD`), every model step one env period, RK4 sub-steps by
+:class:`~towfish_env.control.mpc.MPCConfig`'s rule, the horizon below, IPOPT's caps MPCConfig's (2 s CPU per solve).
+With ``current=True`` the MPC estimates the cross-current from each period's prediction error (the model's
+disturbance, one Gauss-Newton step per period: an offset-free disturbance estimate) and plans with it held over
+the horizon; without, it plans with no current.
 """
 
 from __future__ import annotations
@@ -15,10 +18,19 @@ from towfish_env.control.model_mpc import ModelMPCPolicy
 from towfish_env.control.mpc import MPCConfig
 from towfish_env.models.towfish3d import TOWFISH3D
 
-__all__ = ["MPC_HORIZON_S", "mpc3d_config", "mpc3d_policy"]
+__all__ = ["MPC_HORIZON_S", "PATH_HOLD", "mpc3d_config", "mpc3d_policy"]
 
 MPC_HORIZON_S = 1.5
 """The 6-DOF MPC's horizon (s) at 3 m/s (15 periods); at lower speeds it grows as l/V̄ within the 40-sub-step budget."""
+
+PATH_HOLD = 10.0
+""":attr:`~towfish_env.control.model_mpc.ModelProblem.path_hold` of the MPC: the relaxed servo paths pulled onto the
+env's ramp. At 0 the plan swung the rudder within a period at no cost and commanded the small angle it ended at:
+from a 2 cm track offset at 3 m/s its first rudder command was 0.13× the env problem's (with 10: 0.94×; 100: 1.0×),
+and on the 3-s cross-current step at 3 m/s its J was 1.30× the LQR's (5.24; with 10: 4.29, the env problem 4.27).
+Larger holds also tax the env's own ramp (its stage angles are not its end angle while it slews): on the 3-s
+attitude start at 3 m/s J was 99.0 at 0, 98.7 at 1, 98.6 at 10 and 102.9 at 100 (the env problem 157, its solves
+stalling at IPOPT's CPU cap)."""
 
 
 def mpc3d_config(speed: float, params: Any = None) -> MPCConfig:
@@ -32,12 +44,15 @@ def mpc3d_config(speed: float, params: Any = None) -> MPCConfig:
     return MPCConfig(horizon=horizon, substep_budget=None, n_substeps=n_sub, model_substeps=n_sub, step_time_units=0.0)
 
 
-def mpc3d_policy(actuators: str = "all", params: Any = None, limits: Any = None) -> ModelMPCPolicy:
-    """The 6-DOF MPC on ``actuators`` with :func:`mpc3d_config` at each observed speed, named ``mpc3d:<actuators>``."""
+def mpc3d_policy(
+    actuators: str = "all", params: Any = None, limits: Any = None, current: bool = False
+) -> ModelMPCPolicy:
+    """The 6-DOF MPC on ``actuators`` with :func:`mpc3d_config` at each observed speed, named ``mpc3d:<actuators>``
+    (``mpc3d:<actuators>:current`` with ``current``: the cross-current estimated, module docstring)."""
     params = TOWFISH3D.default_params() if params is None else params
     policy = ModelMPCPolicy(
         TOWFISH3D, actuators, params=params, limits=limits, config=mpc3d_config(3.0, params), servo_path=True,
-        config_at=lambda speed: mpc3d_config(speed, params),
+        config_at=lambda speed: mpc3d_config(speed, params), path_hold=PATH_HOLD, estimate_disturbances=bool(current),
     )  # fmt: skip
-    policy.name = f"mpc3d:{actuators}"
+    policy.name = f"mpc3d:{actuators}" + (":current" if current else "")
     return policy
