@@ -134,7 +134,7 @@ def write_table(rows: list[dict], out: Path, command: str, loads: list[str]) -> 
     cols = ["case", "speed", "steps", "mpc_revision", "j_star", "j_nlp", "j_relax", "gap_relax_pct", "J/J*[mpc]",
             "J/J*[mpc:current]", "J/J*[lqr3d:all]", "J/J*[lqr3d:all:coupled]", "jstar_below_all", "jstar_start",
             "active", "mpc_solver_failures", "mpc_current_solver_failures", "mpc_cpu_s", "mpc_current_cpu_s",
-            "jstar_cpu_s"]  # fmt: skip
+            "jstar_cpu_s", "load"]  # fmt: skip
     if any("fine_rel_diff" in r for r in rows):
         cols.insert(8, "fine_rel_diff")
 
@@ -145,6 +145,8 @@ def write_table(rows: list[dict], out: Path, command: str, loads: list[str]) -> 
 
     lines = [f"Command: `{command}`", "", f"Load average (`uptime`) of this run, start / end: {loads[0]} / {loads[1]}"]
     lines += ["(a case read from the cache keeps its own in the csv's `load`, where recorded; CPU: the process's)"]
+    lines += ["", "Every case of the cache, from this and earlier runs; `mpc_revision` empty: the MPC before its servo "
+              "paths were held to the env's ramp (free within each period), and no `mpc:current`."]  # fmt: skip
     lines += [""]
     lines += ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     lines += ["| " + " | ".join(fmt(r.get(c, "")) for c in cols) + " |" for r in rows]

@@ -21,7 +21,11 @@ cost ½ s_Nᵀ S s_N and a first period of its own length turn it into an MPC st
 :class:`ModelMPCPolicy` solves it every control period from the decoded observation over a receding horizon:
 the env's period first (its own sub-steps), then longer model steps (:class:`~towfish_env.control.mpc.MPCConfig`'s
 rule, the same nondimensional horizon at every speed), terminal cost from the LQR's Riccati matrix (the
-unconstrained cost-to-go of the same cost), warm-started from its previous plan; IPOPT.
+unconstrained cost-to-go of the same cost), warm-started from its previous plan; IPOPT. On the servo-path
+relaxation its paths are held to the env's ramp (:attr:`ModelProblem.path_hold`), so that the plan's first period is
+one the env flies. With ``estimate_disturbances`` it estimates the model's disturbances (TowFish3D's cross-current)
+from each period's prediction error and plans with the estimate held over the horizon (an offset-free disturbance
+estimate; the memory per episode travels in SB3's recurrent ``state``).
 """
 
 from __future__ import annotations
@@ -413,7 +417,10 @@ class ModelMPCPolicy:
     sub-step budget). Without it, ``horizon`` steps of ``dt`` with ``n_substeps`` RK4 sub-steps each. The terminal
     cost is the sampled-data LQR's Riccati matrix on x̃ (:func:`~towfish_env.control.lqr_design.lqr_design`).
     ``config_at``: ``speed -> MPCConfig`` for the horizon problem at each speed (a per-speed horizon and sub-steps,
-    :func:`towfish_env.control.mpc3d.mpc3d_config`); the env period and warm-start match stay ``config``'s."""
+    :func:`towfish_env.control.mpc3d.mpc3d_config`); the env period and warm-start match stay ``config``'s.
+    ``path_hold``: :attr:`ModelProblem.path_hold` of the relaxation (``servo_path``). ``estimate_disturbances``:
+    plan with d̂, the disturbance estimate of :meth:`_estimate` (0 at an episode's start), held over the horizon;
+    the policy is then ``stateful`` (:meth:`predict`)."""
 
     def __init__(
         self,
