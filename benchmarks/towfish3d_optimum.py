@@ -34,9 +34,16 @@ from pathlib import Path
 
 import numpy as np
 
+from towfish_env.control.model_mpc import ModelMPCPolicy
 from towfish_env.control.mpc import MPCConfig
-from towfish_env.control.mpc3d import mpc3d_config, mpc3d_policy
-from towfish_env.control.optimum import Episode, InfeasibleEpisodeError, model_rollout, solve_model_episode
+from towfish_env.control.mpc3d import PATH_HOLD, mpc3d_config, mpc3d_policy
+from towfish_env.control.optimum import (
+    Episode,
+    InfeasibleEpisodeError,
+    model_problem,
+    model_rollout,
+    solve_model_episode,
+)
 from towfish_env.models.towfish3d import TOWFISH3D, LQR3DPolicy
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -124,6 +131,26 @@ def run_case(label: str, speed: float, steps: int, fine: bool) -> dict:
     return row
 
 
+def clairvoyant_mpc(label: str, speed: float, steps: int) -> dict:
+    """The MPC told the episode's cross-current in advance (``known_disturbances``: J*'s knowledge, not a
+    controller): J and CPU, to split J*'s lead over ``mpc:current`` into knowing the future and the rest."""
+    ep = episode(label, speed, steps)
+    _, _, dist = model_problem(ep, J_STAR_SUBSTEPS)
+    policy = ModelMPCPolicy(
+        TOWFISH3D, "all", config=mpc_config(speed), servo_path=True, config_at=mpc_config, path_hold=PATH_HOLD,
+        known_disturbances=np.asarray(dist, float).reshape(steps, -1),
+    )  # fmt: skip
+    t0 = time.process_time()
+    ro = model_rollout(ep, policy)
+    cpu = time.process_time() - t0
+    print(f"  {label} {speed} m/s mpc:clairvoyant: J {ro.cost:.6g} ({cpu:.0f} s CPU)", flush=True)
+    return {
+        "J[mpc:clairvoyant]": ro.cost,
+        "mpc_clairvoyant_cpu_s": cpu,
+        "mpc_clairvoyant_solver_failures": policy.failures,
+    }
+
+
 def write_table(rows: list[dict], out: Path, command: str, loads: list[str]) -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
     keys = list(dict.fromkeys(k for r in rows for k in r))
@@ -132,9 +159,9 @@ def write_table(rows: list[dict], out: Path, command: str, loads: list[str]) -> 
         writer.writeheader()
         writer.writerows(rows)
     cols = ["case", "speed", "steps", "mpc_revision", "j_star", "j_nlp", "j_relax", "gap_relax_pct", "J/J*[mpc]",
-            "J/J*[mpc:current]", "J/J*[lqr3d:all]", "J/J*[lqr3d:all:coupled]", "jstar_below_all", "jstar_start",
-            "active", "mpc_solver_failures", "mpc_current_solver_failures", "mpc_cpu_s", "mpc_current_cpu_s",
-            "jstar_cpu_s", "load"]  # fmt: skip
+            "J/J*[mpc:current]", "J/J*[mpc:clairvoyant]", "J/J*[lqr3d:all]", "J/J*[lqr3d:all:coupled]",
+            "jstar_below_all", "jstar_start", "active", "mpc_solver_failures", "mpc_current_solver_failures",
+            "mpc_cpu_s", "mpc_current_cpu_s", "mpc_clairvoyant_cpu_s", "jstar_cpu_s", "load"]  # fmt: skip
     if any("fine_rel_diff" in r for r in rows):
         cols.insert(8, "fine_rel_diff")
 
@@ -164,6 +191,11 @@ def main() -> None:
     parser.add_argument("--cases", nargs="+", default=list(CASES), choices=list(CASES))
     parser.add_argument("--fine", action="store_true", help="also solve with 10 RK4 sub-steps per period")
     parser.add_argument("--cache", type=Path, default=ROOT / "docs" / "results" / "towfish3d_grid_cache.json")
+    parser.add_argument(
+        "--clairvoyant",
+        action="store_true",
+        help="add to each case the MPC told the current in advance (mpc:clairvoyant, a reference)",
+    )
     parser.add_argument("--write", action="store_true", help="write docs/results/towfish3d_grid.{csv,md}")
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "results" / "towfish3d_grid")
     args = parser.parse_args()
@@ -178,6 +210,12 @@ def main() -> None:
                 cache[key] = run_case(label, speed, args.steps, args.fine)
                 args.cache.parent.mkdir(parents=True, exist_ok=True)
                 args.cache.write_text(json.dumps(cache, indent=1, default=float))
+            if args.clairvoyant and "J[mpc:clairvoyant]" not in cache[key]:
+                extra = clairvoyant_mpc(label, speed, args.steps)
+                j_star = cache[key]["j_star"]
+                extra["J/J*[mpc:clairvoyant]"] = extra["J[mpc:clairvoyant]"] / j_star if j_star else math.nan
+                cache[key].update(extra)
+                args.cache.write_text(json.dumps(cache, indent=1, default=float))
             rows.append(cache[key])
             r = rows[-1]
             print(f"{label} {speed} m/s: J* {r['j_star']:.6g}, J/J* mpc {r['J/J*[mpc]']:.4f} mpc:current "
@@ -186,7 +224,7 @@ def main() -> None:
     loads.append(load_average())
     command = "nice python -u benchmarks/towfish3d_optimum.py " + " ".join(
         [f"--steps {args.steps}", "--speeds", *map(str, args.speeds), "--cases", *args.cases,
-         *(["--fine"] if args.fine else []), "--write"]
+         *(["--fine"] if args.fine else []), *(["--clairvoyant"] if args.clairvoyant else []), "--write"]
     )  # fmt: skip
     if args.write:  # every cached row (earlier runs and revisions too), this run's marked by its command
         every = sorted(cache.values(), key=lambda r: (r.get("mpc_revision", ""), r["steps"], -r["speed"], r["case"]))

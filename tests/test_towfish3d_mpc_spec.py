@@ -171,3 +171,14 @@ def test_the_mpc_estimates_the_cross_current_from_its_prediction_errors() -> Non
     # a new episode forgets the estimate
     policy.predict(obs, state=state, episode_start=np.array([True]))
     assert policy.estimates[-1].tolist() == [0.0]
+
+
+def test_known_disturbances_are_checked_and_exclude_the_estimate() -> None:
+    with pytest.raises(ValueError, match=r"known_disturbances must be a finite \(n, 1\) array"):
+        ModelMPCPolicy(TOWFISH3D, "lateral", servo_path=True, known_disturbances=np.zeros((5, 2)))
+    with pytest.raises(ValueError, match="known_disturbances must be a finite"):
+        ModelMPCPolicy(TOWFISH3D, "lateral", servo_path=True, known_disturbances=np.full((5, 1), np.nan))
+    with pytest.raises(ValueError, match="exclude each other"):
+        ModelMPCPolicy(TOWFISH3D, "lateral", known_disturbances=np.zeros((5, 1)), estimate_disturbances=True)
+    policy = ModelMPCPolicy(TOWFISH3D, "lateral", known_disturbances=np.zeros((5, 1)))
+    assert policy.known_disturbances.shape == (5, 1) and not policy.stateful

@@ -436,6 +436,7 @@ class ModelMPCPolicy:
         config_at: Any = None,
         path_hold: float = 0.0,
         estimate_disturbances: bool = False,
+        known_disturbances: np.ndarray | None = None,
     ) -> None:
         from towfish_env.control.mpc import MPCConfig
 
@@ -453,6 +454,20 @@ class ModelMPCPolicy:
         self.path_hold = float(path_hold)
         self.estimate_disturbances = bool(estimate_disturbances)
         self.stateful = self.estimate_disturbances
+        self.known_disturbances = None
+        """(n, n_dist) disturbances of each env period from the episode's start, told in advance: the plan from step
+        k uses rows k, k + 1, … (the last row beyond them). A clairvoyant reference, not a controller (one episode at
+        a time: its step count restarts with :meth:`reset_episodes` or ``episode_start``)."""
+        if known_disturbances is not None:
+            known = np.asarray(known_disturbances, dtype=float)
+            if known.ndim != 2 or known.shape[1] != model.disturbances.size or not np.all(np.isfinite(known)):
+                raise ValueError(
+                    f"known_disturbances must be a finite (n, {model.disturbances.size}) array, got shape {known.shape}"
+                )
+            if self.estimate_disturbances:
+                raise ValueError("known_disturbances and estimate_disturbances exclude each other")
+            self.known_disturbances = known
+        self._step = 0
         """The estimator's memory travels in SB3's recurrent ``state`` (:meth:`predict`)."""
         self._previous: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         """speed -> (node, env action, disturbance estimate) of the last step: the estimator's memory."""
@@ -553,6 +568,10 @@ class ModelMPCPolicy:
             d_hat = self._estimate(tr, speed, node0)
             self.estimates.append(d_hat)
         dist = np.tile(d_hat, (tr.problem.n_steps, 1))
+        if self.known_disturbances is not None:
+            rows = np.minimum(self._step + np.arange(tr.problem.n_steps), len(self.known_disturbances) - 1)
+            dist = self.known_disturbances[rows]
+            self._step += 1
         plan = self._plans.get(speed)
         lam_w = lam_g = None
         if plan is not None and np.max(np.abs(plan[0][1] - node0)) < self.config.warm_match:
@@ -594,6 +613,7 @@ class ModelMPCPolicy:
         if np.any(starts):
             self._plans.clear()
             self._previous.clear()
+            self._step = 0
         memory = None
         if self.stateful and state is not None:
             memory = np.asarray(state, float).reshape(len(obs), self.state_size)
@@ -621,6 +641,7 @@ class ModelMPCPolicy:
         episodes)."""
         self._plans.clear()
         self._previous.clear()
+        self._step = 0
 
     def reset_stats(self) -> None:
         """Zero the solve statistics (``failures`` per episode: call it before each)."""
