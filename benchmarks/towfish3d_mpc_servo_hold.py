@@ -2,8 +2,11 @@
 hold to the env's ramp (docs/towfish3d.md, "The MPC and J* through the model interface").
 
     nice python -u benchmarks/towfish3d_mpc_servo_hold.py --first-action      # one solve per variant, ~15 s CPU each
+    nice python -u benchmarks/towfish3d_mpc_servo_hold.py --solver-checks
     nice python -u benchmarks/towfish3d_mpc_servo_hold.py --sweep 0 1 10 100  # 3-s episodes, ~20 s CPU per run
 
+``--solver-checks``: the same first action of the free-path MPC with IPOPT's ``tol`` 1e-8 instead of 1e-5, and
+warm-started from its plan at the trim instead of cold (the LQR's): neither is what made its command small.
 ``--first-action``: from a 2 cm track offset at 3 m/s (a small signal: the servo's rate limit never binds in the env)
 the MPC's first command and its plan's first-period rudder path, on the env problem (the servo ramp), on the
 relaxation with free paths (ρ = 0) and held (ρ > 0), and the sampled-data LQR's. ``--sweep``: J of the MPC with each
@@ -60,6 +63,26 @@ def first_action(speed: float, holds: list[float]) -> None:
         print(f"{line} ({time.process_time() - t0:.0f} s CPU)", flush=True)
 
 
+def solver_checks(speed: float) -> None:
+    import dataclasses
+
+    xt = np.zeros(15)
+    xt[7] = 0.01
+    x = xt / TOWFISH3D.state_scale(TOWFISH3D.default_params(), speed)
+    cfg = mpc3d_config(speed)
+    for label, c in (
+        ("tol 1e-5", cfg),
+        ("tol 1e-8", dataclasses.replace(cfg, tol=1e-8, max_iter=500, max_cpu_time=1e3)),
+    ):
+        mpc = ModelMPCPolicy(TOWFISH3D, "all", config=c, servo_path=True)
+        cold = mpc.act(x, speed)
+        mpc.reset_episodes()
+        mpc.act(np.zeros(15), speed)
+        warm = mpc.act(x, speed)
+        print(f"free paths, {label}: cold {np.round(cold, 5)} ({mpc.iterations[0]} it), warm from the trim plan "
+              f"{np.round(warm, 5)} ({mpc.iterations[-1]} it)", flush=True)  # fmt: skip
+
+
 def sweep(speed: float, holds: list[str]) -> None:
     for case in ("yaw15_roll10_pitch15", "current0.1"):
         for hold in holds:
@@ -74,6 +97,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--speed", type=float, default=3.0)
     parser.add_argument("--first-action", action="store_true")
+    parser.add_argument("--solver-checks", action="store_true")
     parser.add_argument("--holds", type=float, nargs="+", default=[0.0, 10.0, 100.0, 1000.0])
     parser.add_argument("--sweep", nargs="+", metavar="HOLD", help="holds to run (numbers, or 'env')")
     args = parser.parse_args()
@@ -81,9 +105,11 @@ def main() -> None:
         raise SystemExit(f"--speed must be in [0.5, 3] m/s, got {args.speed}")
     if args.first_action:
         first_action(args.speed, args.holds)
+    if args.solver_checks:
+        solver_checks(args.speed)
     if args.sweep:
         sweep(args.speed, args.sweep)
-    if not (args.first_action or args.sweep):
+    if not (args.first_action or args.solver_checks or args.sweep):
         parser.print_help()
 
 
