@@ -131,3 +131,27 @@ def test_solver_failures_are_counted_per_episode_apart_from_terminated_episodes(
     table = speed_table_md(rows, 3.0)
     assert "| failures | solver failures |" in table
     assert f"| 0/3 | {sum(alone)}/60 |" in table and "| 0/1 | – |" in table
+
+
+class _StatefulFailingSolver(_FailingSolver):
+    """The same with SB3's recurrent signature (as the MPC with a disturbance estimate): its state counts steps."""
+
+    stateful = True
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        action, _ = super().predict(obs, deterministic=deterministic)
+        rows = np.asarray(obs).reshape(-1, np.asarray(obs).shape[-1]).shape[0]
+        steps = np.zeros((rows, 1)) if state is None else np.asarray(state, float).reshape(rows, 1)
+        steps = np.where(np.asarray(episode_start, bool).reshape(rows, 1), 0.0, steps) + 1.0
+        return action, steps
+
+
+def test_a_stateful_solver_policy_gets_its_failures_counted_per_episode_too():
+    make = lambda: gym.make("TowFish-v0", speed=3.0, max_episode_steps=20, kick_rate=2.0)  # noqa: E731
+    seeds, options = [1, 2, 3], {"initial_pitch_deg": 15.0}
+    policy = _StatefulFailingSolver(lambda row: row[2] > 0.0)
+    batch = run_episodes(policy, [make(), make()], seeds, options)
+    alone = [int(run_episodes(policy, [make()], [s], options).solver_failures[0]) for s in seeds]
+    assert batch.solver_failures.tolist() == alone and len(set(alone)) > 1
+    reference = run_episodes(_FailingSolver(lambda row: row[2] > 0.0), [make(), make()], seeds, options)
+    np.testing.assert_array_equal(batch.cost, reference.cost)  # the per-lane calls change no action
