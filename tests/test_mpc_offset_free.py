@@ -94,6 +94,36 @@ def test_estimator_finds_the_cg_offsets_moment():
     assert abs(row[N_NODE + 1]) < 0.2  # N, against the documented ±4 N
 
 
+def test_equivalent_disturbance_is_the_asymmetrys_force_and_moment():
+    """The least-squares (M_d, Z_d) of a plant: a CG offset's −W_h x_g exactly; a fin zero offset δ0 the
+    planes' lift −C_Lα q S_t δ0 (thin-airfoil slope, q at the tow speed) and its moment at the tail, l/2
+    behind the CB, with a small part (the planes' drag change) the two channels do not span."""
+    pol = OffsetFreeMPCPolicy("both", v1_params(), v1_limits())
+    cg = v1_params(cg_offset_x=0.004)
+    d, rest = pol.equivalent_disturbance(cg, 3.0)
+    np.testing.assert_allclose(d, [-cg.hull_weight * 0.004, 0.0], rtol=1e-6, atol=1e-8)
+    assert rest < 1e-10
+    fin = v1_params(fin_zero_offset_deg=1.0)
+    for speed in (0.5, 3.0):
+        d, rest = pol.equivalent_disturbance(fin, speed)
+        lift = fin.tail_lift_slope * 0.5 * fin.rho * speed**2 * fin.tail_area * math.radians(1.0)
+        assert d[1] == pytest.approx(-lift, rel=1e-3)
+        assert d[0] == pytest.approx(0.5 * fin.length * d[1], rel=1e-3)
+        assert 1e-4 < rest < 1e-2  # measured 2.9e-3 (0.5 m/s), 4.7e-3 (3 m/s)
+
+
+def test_initial_disturbance_starts_every_episode():
+    pol = OffsetFreeMPCPolicy("both", v1_params(), v1_limits(), initial_disturbance=(-8.4, 4.0))
+    obs = np.zeros(9, dtype=np.float32)
+    row = pol._estimate(obs, np.zeros(pol.state_size), True)
+    np.testing.assert_array_equal(row[N_NODE : N_NODE + 2], [-8.4, 4.0])
+    default = OffsetFreeMPCPolicy("both", v1_params(), v1_limits())._estimate(obs, np.zeros(pol.state_size), True)
+    np.testing.assert_array_equal(default[N_NODE : N_NODE + 2], [0.0, 0.0])
+    for bad in ((1.0,), (1.0, float("nan")), (1.0, 2.0, 3.0)):
+        with pytest.raises(ValueError, match="initial_disturbance"):
+            OffsetFreeMPCPolicy("both", initial_disturbance=bad)
+
+
 def test_bad_arguments_are_refused():
     with pytest.raises(ValueError, match="target_weight"):
         OffsetFreeMPCPolicy("both", target_weight=0.0)

@@ -296,6 +296,90 @@ def offset_free_table(speeds: tuple[float, ...], cases: tuple[str, ...], actuato
     return rows
 
 
+DIAGNOSIS_VARIANTS = ("economic", "oracle", "fast")
+"""Variants of the economic-target MPC in :func:`offset_free_diagnosis`: as shipped; with d̂ starting at the
+plant's equivalent disturbance (an oracle: J* knows the bias at t = 0, the estimator must learn it); with a
+faster estimator (``fast_scale`` × the disturbance random-walk steps of :class:`EstimatorConfig`)."""
+
+
+def offset_free_diagnosis(
+    pairs: tuple[tuple[str, float], ...],
+    cache: str,
+    variants: tuple[str, ...] = DIAGNOSIS_VARIANTS,
+    fast_scale: float = 100.0,
+    actuators: str = "both",
+) -> list[str]:
+    """J / J* of the economic-target offset-free MPC on (scenario, speed) ``pairs`` of suite_v5_bias, J* read
+    from a ``towfish optimum`` cache (never solved or written here): how much of its gap to J* is the
+    estimator's transient (the oracle and fast variants) and how much the formulation."""
+    import json
+
+    from towfish_agents.commands.optimum import cache_key
+    from towfish_agents.evaluation.scenarios import load_suite
+    from towfish_env.control import optimum
+    from towfish_env.control.mpc_offset_free import EstimatorConfig, OffsetFreeMPCPolicy
+
+    unknown = sorted(set(variants) - set(DIAGNOSIS_VARIANTS))
+    if unknown:
+        raise ValueError(f"variants {unknown} are not allowed; choose from {DIAGNOSIS_VARIANTS}")
+    with open(cache) as fh:
+        stars = json.load(fh)
+    suite = load_suite("suite_v5_bias")
+    params, limits = v1_params(), v1_limits()
+    base = EstimatorConfig()
+    fast = EstimatorConfig(moment_std=fast_scale * base.moment_std, force_std=fast_scale * base.force_std)
+    labels = {"economic": "economic", "oracle": "economic, d̂0 = d", "fast": f"economic, estimator ×{fast_scale:g}"}
+    head = [
+        "| case | V̄ (m/s) | J* | equivalent d (N·m, N), unspanned | "
+        + " | ".join(f"{labels[v]}: J/J*" for v in variants)
+        + " |",
+        "|---|---|---|---|" + "---|" * len(variants),
+    ]
+    print("\n".join(head), flush=True)
+    rows = list(head)
+    for case, v in pairs:
+        (sc,) = suite.scenarios(v, only=[case])
+        entry = stars.get(cache_key(suite.name, sc.id, int(sc.seeds[0]), v, actuators, None), {})
+        if entry.get("scenario_digest") != sc.digest or "j_star" not in entry:
+            raise ValueError(f"{cache} has no J* of {case} at {v} m/s (solve it with towfish optimum)")
+        plant = v1_params(**{k: val for k, val in sc.env_kwargs.items() if k in _field_names(params)})
+        ep = optimum.Episode(
+            speed=v, actuators=actuators, env_kwargs=dict(sc.env_kwargs), reset_options=dict(sc.reset_options),
+            seed=sc.seeds[0], label=f"{sc.id} at {v} m/s", env_id=sc.env_id,
+        )  # fmt: skip
+        probe = OffsetFreeMPCPolicy(actuators, params, limits, target_cost="economic")
+        dist, unspanned = probe.equivalent_disturbance(plant, v)
+        cells = []
+        for name in variants:
+            kw = {"initial_disturbance": tuple(dist)} if name == "oracle" else {}
+            if name == "fast":
+                kw["estimator"] = fast
+            pol = OffsetFreeMPCPolicy(actuators, params, limits, target_cost="economic", **kw)
+            ro = optimum.rollout(ep, pol)
+            cells.append(f"{ro.cost / entry['j_star']:.4f}")
+        row = (
+            f"| {case} | {v} | {entry['j_star']:.4g} | {dist[0]:+.2f}, {dist[1]:+.2f}, {unspanned:.1e} | "
+            + " | ".join(cells)
+            + " |"
+        )
+        print(row, flush=True)
+        rows.append(row)
+    return rows
+
+
+def _field_names(obj: Any) -> set[str]:
+    import dataclasses
+
+    return {f.name for f in dataclasses.fields(obj)}
+
+
+def _pair(text: str) -> tuple[str, float]:
+    case, sep, speed = text.partition(":")
+    if not sep:
+        raise ValueError(f"--pairs takes scenario:speed (e.g. cg_x:0.5), got {text!r}")
+    return case, float(speed)
+
+
 def main(argv: list[str] | None = None) -> int:
     import argparse
     import os
@@ -304,7 +388,20 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description="Measure the trim / integral-action goals of docs/trim.md.")
     parser.add_argument("--steps", type=int, default=600, help="control periods per episode (default 600 = 60 s)")
     parser.add_argument("--seeds", type=int, default=10, help="kick episodes per speed and controller")
-    parser.add_argument("--only", choices=("steady", "kicks", "windup", "weights", "offset-free"), default=None)
+    parser.add_argument(
+        "--only", choices=("steady", "kicks", "windup", "weights", "offset-free", "offset-free-diagnosis"), default=None
+    )
+    parser.add_argument(
+        "--pairs",
+        nargs="+",
+        default=["cg_x:0.5", "heavy:0.5", "combined:0.5", "fin_zero:3"],
+        help="scenario:speed pairs of the offset-free diagnosis (J* must be in --optimum-cache)",
+    )
+    parser.add_argument(
+        "--optimum-cache", default="docs/results/suite_v5_bias/optimum_cache.json", help="J* cache (read only)"
+    )
+    parser.add_argument("--variants", nargs="+", default=list(DIAGNOSIS_VARIANTS), choices=DIAGNOSIS_VARIANTS)
+    parser.add_argument("--fast-scale", type=float, default=100.0, help="disturbance noise factor of 'fast'")
     parser.add_argument(
         "--cases",
         nargs="+",
@@ -325,16 +422,30 @@ def main(argv: list[str] | None = None) -> int:
         "windup": lambda: windup_table(min(args.steps, 300)),
         "weights": weight_table,
         "offset-free": lambda: offset_free_table(tuple(args.speeds), tuple(args.cases)),
+        "offset-free-diagnosis": lambda: offset_free_diagnosis(
+            tuple(_pair(p) for p in args.pairs), args.optimum_cache, tuple(args.variants), args.fast_scale
+        ),
     }
     for name, fn in sections.items():
-        if args.only == name or (args.only is None and name != "offset-free"):  # J* solves: only on request
+        if args.only == name or (
+            args.only is None and not name.startswith("offset-free")
+        ):  # J* solves: only on request
             print(f"\n### {name}\n")
             print("\n".join(fn()), flush=True)
     print(f"\n({time.time() - t0:.0f} s wall, load average {os.getloadavg()[0]:.2f})")
     return 0
 
 
-__all__ = ["linear_lqi_response", "lqi", "main", "offset_free_table", "overshoot_deg", "run_episode", "steady_state"]
+__all__ = [
+    "linear_lqi_response",
+    "lqi",
+    "main",
+    "offset_free_diagnosis",
+    "offset_free_table",
+    "overshoot_deg",
+    "run_episode",
+    "steady_state",
+]
 
 if __name__ == "__main__":
     raise SystemExit(main())

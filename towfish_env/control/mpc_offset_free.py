@@ -107,6 +107,7 @@ class OffsetFreeMPCPolicy(MPCPolicy):
         estimator: EstimatorConfig | None = None,
         target_weight: float = 1e4,
         target_cost: str = "outputs",
+        initial_disturbance: tuple[float, float] | None = None,
     ) -> None:
         super().__init__(actuators, params, limits, config, q, r)
         if target_cost not in TARGET_COSTS:
@@ -117,6 +118,13 @@ class OffsetFreeMPCPolicy(MPCPolicy):
         if not target_weight > 0.0:
             raise ValueError(f"target_weight={target_weight!r} must be > 0")
         self.target_weight = float(target_weight)
+        d0 = np.zeros(N_DIST) if initial_disturbance is None else np.asarray(initial_disturbance, dtype=float)
+        if d0.shape != (N_DIST,) or not np.all(np.isfinite(d0)):
+            raise ValueError(
+                f"initial_disturbance must be {N_DIST} finite values (N·m, N), got {initial_disturbance!r}"
+            )
+        self.initial_disturbance = d0
+        """d̂ at every episode start (default 0: the bias unknown; the true disturbance is an oracle diagnostic)."""
         self._state: np.ndarray | None = None
         self.last_estimate: np.ndarray | None = None
         """d̂ (n, 2) after the last call: (pitching moment N·m, net weight N)."""
@@ -160,11 +168,34 @@ class OffsetFreeMPCPolicy(MPCPolicy):
         r_diag = np.full(N_NODE, est.measurement_std**2)
         return step, kalman_gain(a_mat, b_dist, q_diag, r_diag)
 
+    def equivalent_disturbance(self, plant: TowFishParams, speed: float) -> tuple[np.ndarray, float]:
+        """(d, relative residual): the (M_d N·m, Z_d N) with which the model's env period from rest
+        (s = 0, zero action) best matches that of a plant with ``plant``'s asymmetries (least squares,
+        Gauss-Newton), and |F_plant − F(d)| / |F_plant − F(0)|, the part of the asymmetry the two
+        disturbance channels do not span (0 for a CG offset and a net weight)."""
+        spec = self.problem_spec(round(float(speed), 4))
+        step, _gain = self._filter(spec.speed)
+        f_b = casadi_model.step_function(
+            plant, spec.limits, spec.speed, spec.first_dt, spec.first_substeps, spec.q_diag, spec.r_diag, spec.fin_mode
+        )
+        out = f_b(np.zeros(dynamics.N_STATE), 0.0, 0.0, 0.0, 0.0)
+        target = np.append(np.array(out[0]).ravel(), float(out[1]))
+        s0, a0 = np.zeros(N_NODE), np.zeros(self.n_act)
+        d = ca.SX.sym("d", N_DIST)
+        jac = ca.Function("offset_free_jac_d", [d], [ca.jacobian(step(s0, a0, d), d)])
+        dist = np.zeros(N_DIST)
+        gap0 = np.linalg.norm(target - np.array(step(s0, a0, dist)).ravel())
+        for _ in range(4):
+            gap = target - np.array(step(s0, a0, dist)).ravel()
+            dist = dist + np.linalg.lstsq(np.array(jac(dist)), gap, rcond=None)[0]
+        rest = np.linalg.norm(target - np.array(step(s0, a0, dist)).ravel())
+        return dist, float(rest / gap0) if gap0 > 0.0 else 0.0
+
     def _estimate(self, obs: np.ndarray, row: np.ndarray, start: bool) -> np.ndarray:
         """The row's estimator state after measuring ``obs``."""
         y = np.append(np.asarray(obs[:7], dtype=float), float(obs[7]) * self.fin_max)
         if start:
-            return np.concatenate([y, np.zeros(N_DIST), np.zeros(self.n_act)])
+            return np.concatenate([y, self.initial_disturbance, np.zeros(self.n_act)])
         speed = round(float(np.clip(SPEED_MID + SPEED_HALF * float(obs[8]), *SPEED_RANGE)), 4)  # as problem()
         step, gain = self._filter(speed)
         s_hat, d_hat, a_prev = row[:N_NODE], row[N_NODE : N_NODE + N_DIST], row[N_NODE + N_DIST :]
