@@ -124,6 +124,40 @@ def test_initial_disturbance_starts_every_episode():
             OffsetFreeMPCPolicy("both", initial_disturbance=bad)
 
 
+def _slowest_error_mode_s(pol: OffsetFreeMPCPolicy, speed: float) -> float:
+    """Time constant (s) of the slowest mode of the estimation error e+ = (I − L C) A_aug e."""
+    import casadi as ca
+
+    step, gain = pol._filter(speed)
+    s, a, d = ca.SX.sym("s", N_NODE), ca.SX.sym("a", 2), ca.SX.sym("d", 2)
+    jac = ca.Function("j", [s, a, d], [ca.jacobian(step(s, a, d), s), ca.jacobian(step(s, a, d), d)])
+    a_mat, b_dist = (np.array(m) for m in jac(np.zeros(N_NODE), np.zeros(2), np.zeros(2)))
+    a_aug = np.block([[a_mat, b_dist], [np.zeros((2, N_NODE)), np.eye(2)]])
+    c_aug = np.hstack([np.eye(N_NODE), np.zeros((N_NODE, 2))])
+    rho = np.max(np.abs(np.linalg.eigvals((np.eye(N_NODE + 2) - gain @ c_aug) @ a_aug)))
+    return -0.1 / math.log(rho)
+
+
+def test_fast_estimator_spec_learns_the_disturbance_within_a_second():
+    """``mpc:both:offset-free-economic:fast``: the estimation error's slowest mode at 3 m/s falls from
+    9.3 s (default tuning) to ≤ 0.5 s (measured 0.10 s); the default spec keeps the default tuning."""
+    from towfish_agents.evaluation.specs import resolve_policy
+    from towfish_env.control.mpc_offset_free import ESTIMATORS, EstimatorConfig
+
+    params, limits = v1_params(), v1_limits()
+    fast = resolve_policy("mpc:both:offset-free-economic:fast", params, limits)
+    default = resolve_policy("mpc:both:offset-free-economic", params, limits)
+    assert fast.estimator == ESTIMATORS["fast"] and default.estimator == EstimatorConfig()
+    assert fast.target_cost == default.target_cost == "economic"
+    assert fast.name == "mpc:both:offset-free-economic:fast"
+    assert _slowest_error_mode_s(default, 3.0) > 5.0  # measured 9.3 s
+    assert _slowest_error_mode_s(fast, 3.0) <= 0.5
+    assert resolve_policy("mpc:both:offset-free:fast", params, limits).target_cost == "outputs"
+    for bad in ("mpc:both:offset-free:slow", "mpc:both:rti:fast", "mpc:both::fast"):
+        with pytest.raises(ValueError, match="estimator"):
+            resolve_policy(bad, params, limits)
+
+
 def test_bad_arguments_are_refused():
     with pytest.raises(ValueError, match="target_weight"):
         OffsetFreeMPCPolicy("both", target_weight=0.0)

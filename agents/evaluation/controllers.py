@@ -199,22 +199,38 @@ def make_lqr(actuators: str = "both", variant: str | None = None, *, params: Any
     return LQRPolicy(actuators, DEFAULT_VARIANT if variant is None else variant, params=params, limits=limits)
 
 
-def make_mpc(actuators: str = "both", solver: str | None = None, *, params: Any = None, limits: Any = None) -> Any:
-    """``mpc[:<actuators>[:rti|:offset-free]]``: :class:`towfish_env.control.mpc.MPCPolicy` (IPOPT), with
-    ``rti`` :class:`towfish_env.control.mpc_rti.RTIMPCPolicy` (real-time SQP on the same problem), with
-    ``offset-free`` :class:`towfish_env.control.mpc_offset_free.OffsetFreeMPCPolicy` (disturbance
-    estimate and steady-state target)."""
+def make_mpc(
+    actuators: str = "both",
+    solver: str | None = None,
+    estimator: str | None = None,
+    *,
+    params: Any = None,
+    limits: Any = None,
+) -> Any:
+    """``mpc[:<actuators>[:rti|:offset-free[-economic][:<estimator>]]]``: :class:`towfish_env.control.mpc.MPCPolicy`
+    (IPOPT), with ``rti`` :class:`towfish_env.control.mpc_rti.RTIMPCPolicy` (real-time SQP on the same problem),
+    with ``offset-free`` :class:`towfish_env.control.mpc_offset_free.OffsetFreeMPCPolicy` (disturbance
+    estimate and steady-state target; ``<estimator>`` a tuning of
+    :data:`towfish_env.control.mpc_offset_free.ESTIMATORS`, default ``default``)."""
     if actuators not in _actuator_sets():
         raise ValueError(f"mpc takes one of the actuator sets {_actuator_sets()}")
+    if estimator is not None and solver not in ("offset-free", "offset-free-economic"):
+        raise ValueError(f"mpc's fourth field (an estimator) needs 'offset-free[-economic]', got {solver!r}")
     if solver is None:
         from towfish_env.control.mpc import MPCPolicy
 
         return MPCPolicy(actuators, params=params, limits=limits)
     if solver in ("offset-free", "offset-free-economic"):
-        from towfish_env.control.mpc_offset_free import OffsetFreeMPCPolicy
+        from towfish_env.control.mpc_offset_free import ESTIMATORS, OffsetFreeMPCPolicy
 
+        name = "default" if estimator is None else estimator
+        if name not in ESTIMATORS:
+            raise ValueError(f"mpc's estimator field must be one of {tuple(ESTIMATORS)}, got {estimator!r}")
         cost = "economic" if solver.endswith("economic") else "outputs"
-        return OffsetFreeMPCPolicy(actuators, params=params, limits=limits, target_cost=cost)
+        pol = OffsetFreeMPCPolicy(actuators, params=params, limits=limits, target_cost=cost, estimator=ESTIMATORS[name])
+        if estimator is not None:
+            pol.name += f":{estimator}"
+        return pol
     if solver != "rti":
         raise ValueError(f"mpc's third field is 'rti', 'offset-free' or 'offset-free-economic', got {solver!r}")
     from towfish_env.control.mpc_rti import RTIMPCPolicy
@@ -287,9 +303,10 @@ _LQR_FORM = (
 )
 _PASSIVE_FORM = "'passive[:<actuators>]' (zero action: the uncontrolled fish, a floor for every controller)"
 _MPC_FORM = (
-    "'mpc[:<actuators>[:rti|:offset-free]]' (constrained nonlinear MPC on the env's model, IPOPT or ':rti' "
-    "real-time SQP; ':offset-free[-economic]': with a disturbance estimate and a steady-state target, pitch and "
-    "depth at 0 or the cheapest steady state of cost (3); runs where the LQR runs)"
+    "'mpc[:<actuators>[:rti|:offset-free[-economic][:fast]]]' (constrained nonlinear MPC on the env's model, IPOPT "
+    "or ':rti' real-time SQP; ':offset-free[-economic]': with a disturbance estimate and a steady-state target, "
+    "pitch and depth at 0 or the cheapest steady state of cost (3), ':fast' its faster disturbance estimator; runs "
+    "where the LQR runs)"
 )
 register("lqr", make_lqr, "lqr", form=_LQR_FORM)
 register("passive", make_passive, "baseline", form=_PASSIVE_FORM)

@@ -367,6 +367,60 @@ def offset_free_diagnosis(
     return rows
 
 
+def cost_timeline(
+    case: str, speed: float, actions_file: str | None = None, every_s: float = 10.0, actuators: str = "both"
+) -> list[str]:
+    """Where the economic-target MPC's J exceeds J* on one suite_v5_bias case: the cumulative cost of both
+    every ``every_s`` seconds, and the pitch, depth and moving-mass force each holds at the end.
+
+    J* is solved here (lowgain warm start, as the suite's cache) unless ``actions_file`` (.npz with
+    ``actions``) holds its action sequence; a solved one is saved there when the file does not exist.
+    """
+    import os
+
+    from towfish_agents.evaluation.scenarios import load_suite
+    from towfish_env.control import optimum
+    from towfish_env.control.mpc_offset_free import OffsetFreeMPCPolicy
+
+    suite = load_suite("suite_v5_bias")
+    (sc,) = suite.scenarios(speed, only=[case])
+    ep = optimum.Episode(
+        speed=speed, actuators=actuators, env_kwargs=dict(sc.env_kwargs), reset_options=dict(sc.reset_options),
+        seed=sc.seeds[0], label=f"{sc.id} at {speed} m/s", env_id=sc.env_id,
+    )  # fmt: skip
+    if actions_file is not None and os.path.exists(actions_file):
+        actions = np.load(actions_file)["actions"]
+    else:
+        actions = optimum.solve_episode(ep, warm=("lowgain",)).actions
+        if actions_file is not None:
+            np.savez(actions_file, actions=actions)
+    star = optimum.rollout(ep, actions=actions)
+    params, limits = v1_params(), v1_limits()
+    mpc = optimum.rollout(ep, OffsetFreeMPCPolicy(actuators, params, limits, target_cost="economic"))
+    dt = 0.1
+    every = max(1, round(every_s / dt))
+    rows = [
+        f"{case} at {speed} m/s: J* {star.cost:.4g}, economic MPC {mpc.cost:.4g} ({mpc.cost / star.cost:.4f} J*)",
+        "",
+        "| t (s) | J* so far | economic MPC so far | difference | difference in this interval |",
+        "|---|---|---|---|---|",
+    ]
+    c_star, c_mpc = -np.cumsum(star.rewards), -np.cumsum(mpc.rewards)
+    prev = 0.0
+    for k in range(every - 1, len(c_star), every):
+        diff = c_mpc[k] - c_star[k]
+        rows.append(f"| {(k + 1) * dt:.0f} | {c_star[k]:.4f} | {c_mpc[k]:.4f} | {diff:+.4f} | {diff - prev:+.4f} |")
+        prev = diff
+    tail = slice(-max(1, round(5.0 / dt)), None)
+    for name, ro in (("J*", star), ("economic MPC", mpc)):
+        theta = np.degrees(ro.nodes[tail, 1]).mean()
+        depth = 100 * ro.nodes[tail, 0].mean() * params.length
+        force = ro.actions[tail, -1].mean() * limits.force_max
+        rows.append(f"- {name}, last 5 s: θ {theta:+.3f} deg, b3 {depth:+.2f} cm, u_m̄ {force:+.1f} N")
+    print("\n".join(rows), flush=True)
+    return rows
+
+
 def _field_names(obj: Any) -> set[str]:
     import dataclasses
 
@@ -389,7 +443,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--steps", type=int, default=600, help="control periods per episode (default 600 = 60 s)")
     parser.add_argument("--seeds", type=int, default=10, help="kick episodes per speed and controller")
     parser.add_argument(
-        "--only", choices=("steady", "kicks", "windup", "weights", "offset-free", "offset-free-diagnosis"), default=None
+        "--only",
+        choices=("steady", "kicks", "windup", "weights", "offset-free", "offset-free-diagnosis", "cost-timeline"),
+        default=None,
     )
     parser.add_argument(
         "--pairs",
@@ -401,6 +457,7 @@ def main(argv: list[str] | None = None) -> int:
         "--optimum-cache", default="docs/results/suite_v5_bias/optimum_cache.json", help="J* cache (read only)"
     )
     parser.add_argument("--variants", nargs="+", default=list(DIAGNOSIS_VARIANTS), choices=DIAGNOSIS_VARIANTS)
+    parser.add_argument("--actions-file", default=None, help="cost-timeline: J* actions (.npz, saved if missing)")
     parser.add_argument("--fast-scale", type=float, default=100.0, help="disturbance noise factor of 'fast'")
     parser.add_argument(
         "--cases",
@@ -425,6 +482,7 @@ def main(argv: list[str] | None = None) -> int:
         "offset-free-diagnosis": lambda: offset_free_diagnosis(
             tuple(_pair(p) for p in args.pairs), args.optimum_cache, tuple(args.variants), args.fast_scale
         ),
+        "cost-timeline": lambda: cost_timeline(*_pair(args.pairs[0]), args.actions_file),
     }
     for name, fn in sections.items():
         if args.only == name or (

@@ -68,6 +68,17 @@ class EstimatorConfig:
     """Measurement noise on each node entry (the observation is exact to float32; this sets the bandwidth)."""
 
 
+ESTIMATORS: dict[str, EstimatorConfig] = {
+    "default": EstimatorConfig(),
+    "fast": EstimatorConfig(moment_std=50.0, force_std=25.0),
+}
+"""Named estimator tunings (spec ``mpc:<act>:offset-free[-economic]:<name>``). ``default``: the disturbance
+error's slowest mode decays in 1.2 s at 0.5 m/s but 9.3 s at 3 m/s, where a 1° fin zero offset is a
+114 N·m, 114 N disturbance to learn. ``fast``: 100× the random-walk steps, 0.1 s at both speeds (the
+state is measured exactly, so the faster estimate costs no noise here; kicks, which the model does not
+know, move d̂ more). The measurements are in docs/trim.md."""
+
+
 def detectable(a_mat: np.ndarray, b_dist: np.ndarray) -> bool:
     """Whether the augmented pair ([[A, B_d], [0, I]], [I, 0]) is detectable:
     rank [[I − A, −B_d], [I, 0]] = n + n_d (Pannocchia & Rawlings 2003, Lemma 1)."""
