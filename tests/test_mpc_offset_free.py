@@ -188,3 +188,21 @@ def test_plain_mpc_keeps_an_offset_offset_free_removes_it():
     assert ends["plain"][0] > 0.2 and ends["plain"][1] > 0.02  # measured 0.435°, 3.6 cm
     assert ends["free"][0] <= 0.05 and ends["free"][1] <= 0.01
     assert math.isfinite(ends["free"][0])
+
+
+def test_offset_free_diagnosis_refuses_what_it_cannot_judge(tmp_path):
+    """The diagnosis reads J* only from a cache: a missing episode, an unknown variant or a malformed
+    pair is a one-line error before any closed loop runs."""
+    import json
+
+    from towfish_agents.paper.trim_study import _pair, offset_free_diagnosis
+
+    cache = tmp_path / "cache.json"
+    cache.write_text(json.dumps({}))
+    with pytest.raises(ValueError, match=r"no J\* of cg_x at 0.5 m/s"):
+        offset_free_diagnosis((("cg_x", 0.5),), str(cache), ("oracle",))
+    with pytest.raises(ValueError, match="variants"):
+        offset_free_diagnosis((("cg_x", 0.5),), str(cache), ("psychic",))
+    assert _pair("fin_zero:3") == ("fin_zero", 3.0)
+    with pytest.raises(ValueError, match="scenario:speed"):
+        _pair("fin_zero")

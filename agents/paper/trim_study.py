@@ -434,6 +434,15 @@ def _pair(text: str) -> tuple[str, float]:
     return case, float(speed)
 
 
+def _pair_arg(text: str) -> tuple[str, float]:
+    import argparse
+
+    try:
+        return _pair(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def main(argv: list[str] | None = None) -> int:
     import argparse
     import os
@@ -450,7 +459,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--pairs",
         nargs="+",
-        default=["cg_x:0.5", "heavy:0.5", "combined:0.5", "fin_zero:3"],
+        type=_pair_arg,
+        default=[("cg_x", 0.5), ("heavy", 0.5), ("combined", 0.5), ("fin_zero", 3.0)],
         help="scenario:speed pairs of the offset-free diagnosis (J* must be in --optimum-cache)",
     )
     parser.add_argument(
@@ -480,9 +490,9 @@ def main(argv: list[str] | None = None) -> int:
         "weights": weight_table,
         "offset-free": lambda: offset_free_table(tuple(args.speeds), tuple(args.cases)),
         "offset-free-diagnosis": lambda: offset_free_diagnosis(
-            tuple(_pair(p) for p in args.pairs), args.optimum_cache, tuple(args.variants), args.fast_scale
+            tuple(args.pairs), args.optimum_cache, tuple(args.variants), args.fast_scale
         ),
-        "cost-timeline": lambda: cost_timeline(*_pair(args.pairs[0]), args.actions_file),
+        "cost-timeline": lambda: cost_timeline(*args.pairs[0], args.actions_file),
     }
     for name, fn in sections.items():
         if args.only == name or (
