@@ -94,6 +94,70 @@ def test_estimator_finds_the_cg_offsets_moment():
     assert abs(row[N_NODE + 1]) < 0.2  # N, against the documented ±4 N
 
 
+def test_equivalent_disturbance_is_the_asymmetrys_force_and_moment():
+    """The least-squares (M_d, Z_d) of a plant: a CG offset's −W_h x_g exactly; a fin zero offset δ0 the
+    planes' lift −C_Lα q S_t δ0 (thin-airfoil slope, q at the tow speed) and its moment at the tail, l/2
+    behind the CB, with a small part (the planes' drag change) the two channels do not span."""
+    pol = OffsetFreeMPCPolicy("both", v1_params(), v1_limits())
+    cg = v1_params(cg_offset_x=0.004)
+    d, rest = pol.equivalent_disturbance(cg, 3.0)
+    np.testing.assert_allclose(d, [-cg.hull_weight * 0.004, 0.0], rtol=1e-6, atol=1e-8)
+    assert rest < 1e-10
+    fin = v1_params(fin_zero_offset_deg=1.0)
+    for speed in (0.5, 3.0):
+        d, rest = pol.equivalent_disturbance(fin, speed)
+        lift = fin.tail_lift_slope * 0.5 * fin.rho * speed**2 * fin.tail_area * math.radians(1.0)
+        assert d[1] == pytest.approx(-lift, rel=1e-3)
+        assert d[0] == pytest.approx(0.5 * fin.length * d[1], rel=1e-3)
+        assert 1e-4 < rest < 1e-2  # measured 2.9e-3 (0.5 m/s), 4.7e-3 (3 m/s)
+
+
+def test_initial_disturbance_starts_every_episode():
+    pol = OffsetFreeMPCPolicy("both", v1_params(), v1_limits(), initial_disturbance=(-8.4, 4.0))
+    obs = np.zeros(9, dtype=np.float32)
+    row = pol._estimate(obs, np.zeros(pol.state_size), True)
+    np.testing.assert_array_equal(row[N_NODE : N_NODE + 2], [-8.4, 4.0])
+    default = OffsetFreeMPCPolicy("both", v1_params(), v1_limits())._estimate(obs, np.zeros(pol.state_size), True)
+    np.testing.assert_array_equal(default[N_NODE : N_NODE + 2], [0.0, 0.0])
+    for bad in ((1.0,), (1.0, float("nan")), (1.0, 2.0, 3.0)):
+        with pytest.raises(ValueError, match="initial_disturbance"):
+            OffsetFreeMPCPolicy("both", initial_disturbance=bad)
+
+
+def _slowest_error_mode_s(pol: OffsetFreeMPCPolicy, speed: float) -> float:
+    """Time constant (s) of the slowest mode of the estimation error e+ = (I − L C) A_aug e."""
+    import casadi as ca
+
+    step, gain = pol._filter(speed)
+    s, a, d = ca.SX.sym("s", N_NODE), ca.SX.sym("a", 2), ca.SX.sym("d", 2)
+    jac = ca.Function("j", [s, a, d], [ca.jacobian(step(s, a, d), s), ca.jacobian(step(s, a, d), d)])
+    a_mat, b_dist = (np.array(m) for m in jac(np.zeros(N_NODE), np.zeros(2), np.zeros(2)))
+    a_aug = np.block([[a_mat, b_dist], [np.zeros((2, N_NODE)), np.eye(2)]])
+    c_aug = np.hstack([np.eye(N_NODE), np.zeros((N_NODE, 2))])
+    rho = np.max(np.abs(np.linalg.eigvals((np.eye(N_NODE + 2) - gain @ c_aug) @ a_aug)))
+    return -0.1 / math.log(rho)
+
+
+def test_fast_estimator_spec_learns_the_disturbance_within_a_second():
+    """``mpc:both:offset-free-economic:fast``: the estimation error's slowest mode at 3 m/s falls from
+    9.3 s (default tuning) to ≤ 0.5 s (measured 0.10 s); the default spec keeps the default tuning."""
+    from towfish_agents.evaluation.specs import resolve_policy
+    from towfish_env.control.mpc_offset_free import ESTIMATORS, EstimatorConfig
+
+    params, limits = v1_params(), v1_limits()
+    fast = resolve_policy("mpc:both:offset-free-economic:fast", params, limits)
+    default = resolve_policy("mpc:both:offset-free-economic", params, limits)
+    assert fast.estimator == ESTIMATORS["fast"] and default.estimator == EstimatorConfig()
+    assert fast.target_cost == default.target_cost == "economic"
+    assert fast.name == "mpc:both:offset-free-economic:fast"
+    assert _slowest_error_mode_s(default, 3.0) > 5.0  # measured 9.3 s
+    assert _slowest_error_mode_s(fast, 3.0) <= 0.5
+    assert resolve_policy("mpc:both:offset-free:fast", params, limits).target_cost == "outputs"
+    for bad in ("mpc:both:offset-free:slow", "mpc:both:rti:fast", "mpc:both::fast"):
+        with pytest.raises(ValueError, match="estimator"):
+            resolve_policy(bad, params, limits)
+
+
 def test_bad_arguments_are_refused():
     with pytest.raises(ValueError, match="target_weight"):
         OffsetFreeMPCPolicy("both", target_weight=0.0)
@@ -124,3 +188,21 @@ def test_plain_mpc_keeps_an_offset_offset_free_removes_it():
     assert ends["plain"][0] > 0.2 and ends["plain"][1] > 0.02  # measured 0.435°, 3.6 cm
     assert ends["free"][0] <= 0.05 and ends["free"][1] <= 0.01
     assert math.isfinite(ends["free"][0])
+
+
+def test_offset_free_diagnosis_refuses_what_it_cannot_judge(tmp_path):
+    """The diagnosis reads J* only from a cache: a missing episode, an unknown variant or a malformed
+    pair is a one-line error before any closed loop runs."""
+    import json
+
+    from towfish_agents.paper.trim_study import _pair, offset_free_diagnosis
+
+    cache = tmp_path / "cache.json"
+    cache.write_text(json.dumps({}))
+    with pytest.raises(ValueError, match=r"no J\* of cg_x at 0.5 m/s"):
+        offset_free_diagnosis((("cg_x", 0.5),), str(cache), ("oracle",))
+    with pytest.raises(ValueError, match="variants"):
+        offset_free_diagnosis((("cg_x", 0.5),), str(cache), ("psychic",))
+    assert _pair("fin_zero:3") == ("fin_zero", 3.0)
+    with pytest.raises(ValueError, match="scenario:speed"):
+        _pair("fin_zero")
