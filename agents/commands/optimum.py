@@ -28,6 +28,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from towfish_agents.common.evaluation_names import optimum_cache_key as cache_key  # re-exported: the cache's key
+
 if TYPE_CHECKING:  # imported where used: `towfish optimum --help` loads neither CasADi nor the envs
     from towfish_agents.evaluation.scenarios import Scenario, Suite
     from towfish_env.control import optimum
@@ -78,12 +80,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--scheduler", metavar="ADDR", help="map the episodes over a Dask scheduler's workers, e.g. tcp://host:8786"
     )
-
-
-def cache_key(suite: str, scenario: str, seed: int, speed: float, actuators: str, max_steps: int | None) -> str:
-    """Key of one episode's J* in the cache."""
-    tail = "" if max_steps is None else f"/steps={max_steps}"
-    return f"{suite}/{scenario}/{seed}/{speed:g}/{actuators}{tail}"
 
 
 def load_cache(path: Path, must_exist: bool = False, flag: str = "--cache") -> dict[str, Any]:

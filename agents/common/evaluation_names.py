@@ -20,3 +20,9 @@ STREAM_DIR = "episodes_stream"
 finishes (one JSON file each, written atomically): a rerun of an interrupted evaluation into the
 same ``--out`` takes them instead of running them again, if the scenario's settings, seeds and the
 controller's configuration (a learned policy's model file) are the same."""
+
+
+def optimum_cache_key(suite: str, scenario: str, seed: int, speed: float, actuators: str, max_steps: int | None) -> str:
+    """Key of one episode's J* in a ``towfish optimum`` cache (``--optimum-cache`` of ``towfish evaluate``)."""
+    tail = "" if max_steps is None else f"/steps={max_steps}"
+    return f"{suite}/{scenario}/{seed}/{speed:g}/{actuators}{tail}"

@@ -314,7 +314,7 @@ def offset_free_diagnosis(
     estimator's transient (the oracle and fast variants) and how much the formulation."""
     import json
 
-    from towfish_agents.commands.optimum import cache_key
+    from towfish_agents.common.evaluation_names import optimum_cache_key as cache_key
     from towfish_agents.evaluation.scenarios import load_suite
     from towfish_env.control import optimum
     from towfish_env.control.mpc_offset_free import EstimatorConfig, OffsetFreeMPCPolicy
