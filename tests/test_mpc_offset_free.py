@@ -203,6 +203,12 @@ def test_offset_free_diagnosis_refuses_what_it_cannot_judge(tmp_path):
         offset_free_diagnosis((("cg_x", 0.5),), str(cache), ("oracle",))
     with pytest.raises(ValueError, match="variants"):
         offset_free_diagnosis((("cg_x", 0.5),), str(cache), ("psychic",))
+    # the shipped cache's J* is found under `towfish optimum`'s key (no variant: no closed loop runs)
+    from pathlib import Path
+
+    shipped = Path(__file__).resolve().parents[1] / "docs/results/suite_v5_bias/optimum_cache.json"
+    row = offset_free_diagnosis((("fin_zero", 3.0),), str(shipped), ())[-1]
+    assert row.startswith("| fin_zero | 3.0 | 3.779 | -113.82, -113.82,")
     assert _pair("fin_zero:3") == ("fin_zero", 3.0)
     with pytest.raises(ValueError, match="scenario:speed"):
         _pair("fin_zero")

@@ -314,7 +314,6 @@ def offset_free_diagnosis(
     estimator's transient (the oracle and fast variants) and how much the formulation."""
     import json
 
-    from towfish_agents.commands.optimum import cache_key
     from towfish_agents.evaluation.scenarios import load_suite
     from towfish_env.control import optimum
     from towfish_env.control.mpc_offset_free import EstimatorConfig, OffsetFreeMPCPolicy
@@ -339,7 +338,8 @@ def offset_free_diagnosis(
     rows = list(head)
     for case, v in pairs:
         (sc,) = suite.scenarios(v, only=[case])
-        entry = stars.get(cache_key(suite.name, sc.id, int(sc.seeds[0]), v, actuators, None), {})
+        # the key of `towfish optimum`'s cache (towfish_agents.commands.optimum.cache_key, a layer above this one)
+        entry = stars.get(f"{suite.name}/{sc.id}/{int(sc.seeds[0])}/{v:g}/{actuators}", {})
         if entry.get("scenario_digest") != sc.digest or "j_star" not in entry:
             raise ValueError(f"{cache} has no J* of {case} at {v} m/s (solve it with towfish optimum)")
         plant = v1_params(**{k: val for k, val in sc.env_kwargs.items() if k in _field_names(params)})
