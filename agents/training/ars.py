@@ -1,0 +1,272 @@
+"""Augmented Random Search (Mania, Guy & Recht 2018) for a linear residual on TowFish3D-v0's LQR.
+
+The policy is the one a PPO run with ``net_arch: {pi: []}`` and ``residual: {controller: lqr3d}`` replays
+(:class:`towfish_agents.common.residual.ResidualVecEnv`, :func:`towfish_agents.common.trained.load_trained`):
+
+    a = clip(a_lqr(obs) + scale * clip(θ [obs_n; 1], -1, 1), -1, 1),   obs_n = clip((obs - μ) / σ, -c, c)
+
+with θ = [W | b] (n_act × (n_obs + 1)) and the observation statistics (μ, σ, c) fixed, taken from a template
+run's VecNormalize pickle. θ = 0 is the LQR exactly.
+
+One ARS iteration (V1-t of the paper, fixed normalization): draw ``n_directions`` δ_k ~ N(0, I), evaluate
+θ ± ν δ_k on the *same* batch of seeded episodes (common random numbers: the kicks of an episode are drawn from
+its own generator independently of the actions, so the + and − rollouts of a seed see identical kicks), keep
+the ``top_b`` directions of largest max(R+, R−) and step
+
+    θ ← θ + α / (b σ_R) Σ_k (R+_k − R−_k) δ_k
+
+where R is the mean undiscounted episode return (−J) over the batch and σ_R the standard deviation of the 2b
+kept returns. Each batch also runs θ and θ = 0 (the LQR) on the same episodes, so every iteration logs the
+ratio J(θ) / J(LQR) on fresh, paired episodes.
+
+:func:`save_run` writes θ into the template's PPO zip (``action_net``) beside the template's VecNormalize
+pickle and config, the layout ``towfish evaluate --policy runs/<run>`` loads.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import shutil
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "ARSConfig",
+    "LinearResidualRollout",
+    "ars_update",
+    "save_run",
+    "train_ars",
+]
+
+
+def ars_update(
+    theta: np.ndarray,
+    deltas: np.ndarray,
+    r_plus: np.ndarray,
+    r_minus: np.ndarray,
+    step_size: float,
+    top_b: int,
+) -> np.ndarray:
+    """θ + α / (b σ_R) Σ_{k in top b} (R+_k − R−_k) δ_k (returns are maximized).
+
+    :param deltas: (n, *theta.shape) directions; ``r_plus``, ``r_minus`` (n,) returns of θ ± ν δ_k.
+    The top ``top_b`` directions are those of largest max(R+_k, R−_k); σ_R is the standard deviation of
+    their 2b returns (1 when it is 0: every return equal, no step).
+    """
+    r_plus, r_minus = np.asarray(r_plus, dtype=float), np.asarray(r_minus, dtype=float)
+    n = deltas.shape[0]
+    if r_plus.shape != (n,) or r_minus.shape != (n,):
+        raise ValueError(f"r_plus and r_minus must have shape ({n},), got {r_plus.shape} and {r_minus.shape}")
+    if not 1 <= top_b <= n:
+        raise ValueError(f"top_b must be in [1, {n}] (the number of directions), got {top_b!r}")
+    if not step_size > 0:
+        raise ValueError(f"step_size must be > 0, got {step_size!r}")
+    order = np.argsort(-np.maximum(r_plus, r_minus), kind="stable")[:top_b]
+    kept = np.concatenate([r_plus[order], r_minus[order]])
+    sigma = float(np.std(kept)) or 1.0
+    step = np.tensordot(r_plus[order] - r_minus[order], deltas[order], axes=1)
+    return theta + step_size / (top_b * sigma) * step
+
+
+class LinearResidualRollout:
+    """Mean returns of linear residuals θ (K, n_act, n_obs + 1) on seeded TowFish3D-v0 episodes, batched.
+
+    :param env_kwargs: ``TowFish3D-v0`` keyword arguments (speed, actuators, kicks, ...), one episode set.
+    :param obs_mean, obs_std, clip_obs: the fixed observation normalization.
+    :param scale: the residual's authority (``residual.scale``).
+    """
+
+    def __init__(
+        self,
+        env_kwargs: dict[str, Any],
+        obs_mean: np.ndarray,
+        obs_std: np.ndarray,
+        clip_obs: float,
+        scale: float,
+        reset_options: dict[str, Any] | None = None,
+    ) -> None:
+        from towfish_agents.common.residual import base_controller
+
+        self.env_kwargs = dict(env_kwargs)
+        self.reset_options = dict(reset_options or {})
+        self.mean = np.asarray(obs_mean, dtype=np.float64)
+        self.std = np.asarray(obs_std, dtype=np.float64)
+        self.clip = float(clip_obs)
+        self.scale = float(scale)
+        self.base = base_controller(self.env_kwargs, "lqr3d", None, "TowFish3D-v0")
+        self._envs: dict[int, Any] = {}
+
+    def _env(self, n: int):
+        if n not in self._envs:
+            import gymnasium as gym
+
+            import towfish_env  # noqa: F401  (registers the envs)
+
+            self._envs[n] = gym.make_vec(
+                "TowFish3D-v0", num_envs=n, vectorization_mode="vector_entry_point", **self.env_kwargs
+            )
+        return self._envs[n]
+
+    def close(self) -> None:
+        for env in self._envs.values():
+            env.close()
+        self._envs.clear()
+
+    def base_action(self, obs: np.ndarray) -> np.ndarray:
+        """The LQR's action for a batch of raw observations (one gain product when the rows share a speed)."""
+        from towfish_env.models.towfish3d import TOWFISH3D
+
+        base = self.base
+        decoded = TOWFISH3D.decode_obs(base.params, base.limits, obs)
+        speeds = np.asarray(decoded.speed, dtype=float)
+        if not np.all(speeds == speeds[0]):
+            return base.predict(obs)[0]
+        u = -np.asarray(decoded.x) @ base.gain(float(speeds[0])).T
+        return np.clip(u[:, base.cols] / base._high[base.cols], -1.0, 1.0).astype(np.float32)
+
+    def network_action(self, thetas: np.ndarray, obs: np.ndarray) -> np.ndarray:
+        """clip(θ_k [obs_n; 1], -1, 1) for obs (K, M, n_obs): (K, M, n_act)."""
+        x = np.asarray(obs, dtype=np.float32).astype(np.float64)
+        x = np.clip((x - self.mean) / self.std, -self.clip, self.clip)
+        a = np.einsum("kij,kmj->kmi", thetas[:, :, :-1], x) + thetas[:, None, :, -1]
+        return np.clip(a, -1.0, 1.0).astype(np.float32)
+
+    def returns(self, thetas: np.ndarray, seeds: Sequence[int], max_steps: int | None = None) -> np.ndarray:
+        """Undiscounted returns (K, M): policy k on the episode reset with ``seeds[m]`` (every k sees it);
+        ``max_steps`` cuts the episodes short (None: the env's 600 steps)."""
+        from towfish_agents.common.residual import residual_action
+
+        thetas = np.asarray(thetas, dtype=np.float64)
+        k, m = thetas.shape[0], len(seeds)
+        env = self._env(k * m)
+        obs, _ = env.reset(seed=[int(s) for _ in range(k) for s in seeds], options=self.reset_options or None)
+        total = np.zeros(k * m)
+        alive = np.ones(k * m, dtype=bool)
+        for _ in range(env.max_episode_steps if max_steps is None else max_steps):
+            net = self.network_action(thetas, obs.reshape(k, m, -1)).reshape(k * m, -1)
+            action = residual_action(self.base_action(obs), net, self.scale)
+            obs, reward, terminated, truncated, _ = env.step(action)
+            total += np.where(alive, reward, 0.0)
+            alive &= ~(terminated | truncated)
+            if not alive.any():
+                break
+        return total.reshape(k, m)
+
+
+@dataclass
+class ARSConfig:
+    """ARS hyperparameters: directions per iteration, kept directions, step α, exploration ν, iterations."""
+
+    n_directions: int = 16
+    top_b: int = 8
+    step_size: float = 0.01
+    noise: float = 0.03
+    iterations: int = 100
+    seed: int = 0
+    max_wall_s: float | None = None
+
+
+def train_ars(
+    rollouts: Sequence[tuple[LinearResidualRollout, int]],
+    theta0: np.ndarray,
+    cfg: ARSConfig,
+    seed_start: int,
+    out_dir: Path,
+    on_iteration: Callable[[int, np.ndarray], None] | None = None,
+) -> np.ndarray:
+    """Run ARS from ``theta0``; ``rollouts``: (episode set, episodes per iteration) pairs, the batch.
+
+    Iteration i uses seeds ``seed_start + i * M_s + [0, M_s)`` of each set (fresh episodes every iteration).
+    Writes ``ars_log.csv`` (per iteration: mean return of θ and of the LQR on that batch, their J ratio, the
+    ± returns' spread, wall time) and ``theta.npy`` + ``checkpoints/theta_<i>.npy`` after every iteration;
+    resumes from the newest checkpoint in ``out_dir``. ``on_iteration(i, θ)`` runs after each save.
+    """
+    out_dir = Path(out_dir)
+    ckpt = out_dir / "checkpoints"
+    ckpt.mkdir(parents=True, exist_ok=True)
+    theta = np.array(theta0, dtype=np.float64)
+    start = 0
+    done = sorted(int(p.stem.split("_")[1]) for p in ckpt.glob("theta_*.npy"))
+    if done:
+        start = done[-1] + 1
+        theta = np.load(ckpt / f"theta_{done[-1]}.npy")
+    log_path = out_dir / "ars_log.csv"
+    fields = ["iteration", "return_theta", "return_lqr", "j_ratio", "r_spread", "theta_norm", "wall_s"]
+    new_log = not log_path.is_file()
+    t0 = time.monotonic()
+    with open(log_path, "a", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=fields)
+        if new_log:
+            writer.writeheader()
+        for i in range(start, cfg.iterations):
+            rng = np.random.default_rng([cfg.seed, i])
+            deltas = rng.standard_normal((cfg.n_directions, *theta.shape))
+            thetas = np.concatenate(
+                [theta[None] + cfg.noise * deltas, theta[None] - cfg.noise * deltas, theta[None], np.zeros_like(theta)[None]]
+            )
+            per_set = []
+            for rollout, m in rollouts:
+                seeds = [seed_start + i * m + j for j in range(m)]
+                per_set.append(rollout.returns(thetas, seeds))
+            r = np.concatenate(per_set, axis=1).mean(axis=1)  # mean return per policy over the pooled batch
+            n = cfg.n_directions
+            r_plus, r_minus = r[:n], r[n : 2 * n]
+            theta = ars_update(theta, deltas, r_plus, r_minus, cfg.step_size, cfg.top_b)
+            np.save(ckpt / f"theta_{i}.npy", theta)
+            np.save(out_dir / "theta.npy", theta)
+            row = {
+                "iteration": i,
+                "return_theta": r[2 * n],
+                "return_lqr": r[2 * n + 1],
+                "j_ratio": r[2 * n] / r[2 * n + 1],
+                "r_spread": float(np.std(r_plus - r_minus)),
+                "theta_norm": float(np.linalg.norm(theta)),
+                "wall_s": time.monotonic() - t0,
+            }
+            writer.writerow(row)
+            f.flush()
+            print(json.dumps({k: round(v, 6) if isinstance(v, float) else v for k, v in row.items()}), flush=True)
+            if on_iteration is not None:
+                on_iteration(i, theta)
+            if cfg.max_wall_s is not None and time.monotonic() - t0 > cfg.max_wall_s:
+                break
+    return theta
+
+
+def read_template(template_dir: Path) -> tuple[Any, np.ndarray, np.ndarray, float]:
+    """(PPO model, μ, σ, clip) of a linear-residual PPO run's best checkpoint (``net_arch: {pi: []}``)."""
+    from stable_baselines3 import PPO
+
+    from towfish_agents.common.trained import _read_obs_stats
+
+    custom = {"learning_rate": 0.0, "lr_schedule": lambda _: 0.0, "clip_range": lambda _: 0.0}
+    model = PPO.load(Path(template_dir) / "best_model.zip", device="cpu", custom_objects=custom)
+    if model.policy.mlp_extractor.policy_net.__len__() != 0:
+        raise ValueError(f"{template_dir}: the policy has hidden layers; ARS needs net_arch pi: [] (linear)")
+    mean, var, clip, eps = _read_obs_stats(Path(template_dir) / "best_vecnormalize.pkl")
+    return model, np.asarray(mean, dtype=np.float64), np.sqrt(np.asarray(var, dtype=np.float64) + eps), clip
+
+
+def save_run(model: Any, theta: np.ndarray, template_dir: Path, out_dir: Path, extra: dict[str, Any]) -> None:
+    """Write θ as the model's action_net and save the run: best_model.zip, best_vecnormalize.pkl, config.yaml."""
+    import torch
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    net = model.policy.action_net
+    with torch.no_grad():
+        net.weight.copy_(torch.as_tensor(theta[:, :-1], dtype=net.weight.dtype))
+        net.bias.copy_(torch.as_tensor(theta[:, -1], dtype=net.bias.dtype))
+    tmp = out_dir / "best_model.tmp.zip"
+    model.save(tmp)
+    tmp.replace(out_dir / "best_model.zip")
+    for name in ("best_vecnormalize.pkl", "config.yaml"):
+        if not (out_dir / name).is_file():
+            shutil.copyfile(Path(template_dir) / name, out_dir / name)
+    (out_dir / "ars.json").write_text(json.dumps(extra, indent=1, default=str) + "\n")

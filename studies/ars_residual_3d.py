@@ -1,0 +1,78 @@
+"""ARS on the linear residual of lqr3d:all at 0.5 m/s (TowFish3D-v0), undiscounted return, common random numbers.
+
+    nice python -u studies/ars_residual_3d.py --template <linear PPO run> --out runs/ars_residual_3d_sampling
+
+Starts from θ = 0 (the LQR) with the template run's observation statistics and residual scale; every iteration
+runs ``--episodes`` kicks3d_strong-like (0.2/s, N(0, 20 deg/s)) and as many kicks3d-like (0.1/s, N(0, 10 deg/s))
+episodes, from the straight tow, seeds from 100 000 (disjoint from training, model selection and suite3d_v1).
+After every iteration θ is saved as the run's best_model.zip (loadable by ``towfish evaluate --policy``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from towfish_agents.training.ars import ARSConfig, LinearResidualRollout, read_template, save_run, train_ars
+
+SEED_START = 100_000
+SCENARIOS = {
+    "kicks3d_strong": {"kick_rate": 0.2, "kick_std_deg_s": 20.0},
+    "kicks3d": {"kick_rate": 0.1, "kick_std_deg_s": 10.0},
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--template", required=True, help="a linear-residual PPO run (net_arch pi: []) at 0.5 m/s")
+    p.add_argument("--out", required=True)
+    p.add_argument("--episodes", type=int, default=16, help="episodes per scenario per iteration")
+    p.add_argument("--directions", type=int, default=16)
+    p.add_argument("--top", type=int, default=8)
+    p.add_argument("--step", type=float, default=0.01)
+    p.add_argument("--noise", type=float, default=0.03)
+    p.add_argument("--iterations", type=int, default=150)
+    p.add_argument("--max-wall-s", type=float, default=900.0)
+    p.add_argument("--seed", type=int, default=0)
+    args = p.parse_args(argv)
+
+    import torch
+
+    torch.set_num_threads(1)
+    from towfish_agents.common.config import read_yaml
+
+    template = Path(args.template)
+    config = read_yaml(template / "config.yaml")
+    env_kwargs = {k: v for k, v in config["env_kwargs"].items() if k not in ("kick_rate", "kick_std_deg_s")}
+    scale = float(config["residual"]["scale"])
+    model, mean, std, clip = read_template(template)
+    rollouts = [
+        (LinearResidualRollout({**env_kwargs, **kicks}, mean, std, clip, scale), args.episodes)
+        for kicks in SCENARIOS.values()
+    ]
+    n_act, n_obs = model.policy.action_net.weight.shape
+    cfg = ARSConfig(
+        n_directions=args.directions,
+        top_b=args.top,
+        step_size=args.step,
+        noise=args.noise,
+        iterations=args.iterations,
+        seed=args.seed,
+        max_wall_s=args.max_wall_s,
+    )
+    out = Path(args.out)
+    extra = {"template": str(template), "env_kwargs": env_kwargs, "scenarios": SCENARIOS, "seed_start": SEED_START}
+    extra.update(vars(args))
+
+    def on_iteration(i: int, theta: np.ndarray) -> None:
+        save_run(model, theta, template, out, {**extra, "iteration": i})
+
+    train_ars(rollouts, np.zeros((n_act, n_obs + 1)), cfg, SEED_START, out, on_iteration)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,142 @@
+"""ARS (towfish_agents.training.ars): the update on a quadratic, common random numbers, the saved run's replay."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import yaml
+
+from towfish_agents.training.ars import LinearResidualRollout, ars_update, save_run
+
+ENV_KWARGS = {
+    "speed": 0.5,
+    "actuators": "all",
+    "initial_yaw_deg": 0.0,
+    "initial_roll_deg": 0.0,
+    "kick_rate": 0.2,
+    "kick_std_deg_s": 20.0,
+}
+
+
+def test_ars_update_converges_on_a_quadratic():
+    """R(θ) = −‖A(θ − θ*)‖² + noise shared by the ± pair (CRN): ARS reaches the closed-form optimum θ*."""
+    rng = np.random.default_rng(0)
+    target = rng.standard_normal((3, 4))
+    a = np.diag([1.0, 2.0, 0.5, 1.5])
+
+    def ret(theta, noise):
+        return -np.sum(((theta - target) @ a) ** 2) + noise
+
+    theta = np.zeros_like(target)
+    start = np.linalg.norm(theta - target)
+    for _ in range(400):
+        deltas = rng.standard_normal((8, *theta.shape))
+        noise = rng.normal(0.0, 5.0)  # large, but the same for θ + νδ and θ − νδ: it cancels in R+ − R−
+        r_plus = np.array([ret(theta + 0.05 * d, noise) for d in deltas])
+        r_minus = np.array([ret(theta - 0.05 * d, noise) for d in deltas])
+        theta = ars_update(theta, deltas, r_plus, r_minus, step_size=0.02, top_b=4)
+    assert np.linalg.norm(theta - target) < 0.05 * start
+
+
+def test_ars_update_rejects_bad_arguments():
+    d = np.zeros((4, 2))
+    with pytest.raises(ValueError, match="top_b"):
+        ars_update(np.zeros(2), d, np.zeros(4), np.zeros(4), 0.1, 5)
+    with pytest.raises(ValueError, match="r_plus"):
+        ars_update(np.zeros(2), d, np.zeros(3), np.zeros(4), 0.1, 2)
+
+
+def _stats():
+    rng = np.random.default_rng(3)
+    return rng.normal(0.0, 0.05, 18), rng.uniform(0.05, 0.5, 18)
+
+
+def test_crn_plus_and_minus_rollouts_see_the_same_kicks(monkeypatch):
+    """θ + νδ and θ − νδ on one seed get the same kick times and jumps (and different returns)."""
+    import towfish_env.envs.towfish3d_v0 as v0
+
+    mean, std = _stats()
+    rollout = LinearResidualRollout({**ENV_KWARGS, "kick_rate": 2.0}, mean, std, 10.0, 0.3)
+    log = []
+    original = v0.dynamics3d.kick_batch
+
+    def spy(params, xs, roll, yaw):
+        log.append((np.array(roll), np.array(yaw)))
+        return original(params, xs, roll, yaw)
+
+    monkeypatch.setattr(v0.dynamics3d, "kick_batch", spy)
+    delta = np.random.default_rng(1).standard_normal((4, 19))
+    thetas = np.stack([0.3 * delta, -0.3 * delta])
+    r = rollout.returns(thetas, [100_000, 100_001], max_steps=60)  # rows: (+, s0), (+, s1), (-, s0), (-, s1)
+    assert r.shape == (2, 2)
+    assert np.all(r[0] != r[1])  # the policies differ
+    assert len(log) >= 3
+    for roll, yaw in log:  # the kicked rows come in row order: the + rows' jumps, then the same for the - rows
+        n = len(roll)
+        assert n % 2 == 0
+        np.testing.assert_array_equal(roll[: n // 2], roll[n // 2 :])
+        np.testing.assert_array_equal(yaw[: n // 2], yaw[n // 2 :])
+    kicked_s0 = sum(1 for roll, _ in log if len(roll) in (2, 4))
+    assert kicked_s0 > 0
+    rollout.close()
+
+
+def _template(tmp_path):
+    """A linear-residual PPO run folder (net_arch pi: []) with fixed observation statistics, as towfish train writes."""
+    import gymnasium as gym
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    import towfish_env  # noqa: F401
+
+    venv = VecNormalize(DummyVecEnv([lambda: gym.make("TowFish3D-v0", **ENV_KWARGS)]), norm_reward=False)
+    mean, std = _stats()
+    venv.obs_rms.mean, venv.obs_rms.var = mean, std**2
+    model = PPO("MlpPolicy", venv, policy_kwargs={"net_arch": {"pi": [], "vf": [8]}}, device="cpu", n_steps=64)
+    run = tmp_path / "template"
+    run.mkdir()
+    model.save(run / "best_model.zip")
+    venv.save(run / "best_vecnormalize.pkl")
+    config = {
+        "algo": "ppo",
+        "normalize": {"norm_obs": True, "norm_reward": False, "clip_obs": 10.0},
+        "policy_kwargs": {"net_arch": {"pi": [], "vf": [8]}},
+        "residual": {"controller": "lqr3d", "variant": None, "scale": 0.3},
+        "env_id": "TowFish3D-v0",
+        "env_kwargs": ENV_KWARGS,
+    }
+    (run / "config.yaml").write_text(yaml.safe_dump(config))
+    venv.close()
+    return run
+
+
+def test_saved_run_replays_lqr_plus_linear_residual(tmp_path):
+    """load_trained of the saved run: θ = 0 gives lqr3d:all exactly; θ ≠ 0 gives the rollout's LQR + θ·obs."""
+    from towfish_agents.common.trained import load_trained
+    from towfish_agents.training.ars import read_template
+
+    template = _template(tmp_path)
+    model, mean, std, clip = read_template(template)
+    rollout = LinearResidualRollout(ENV_KWARGS, mean, std, clip, 0.3)
+    env = rollout._env(16)
+    obs, _ = env.reset(seed=100_000)
+    for _ in range(30):  # observations off the straight tow
+        obs, *_ = env.step(rollout.base_action(obs) + np.random.default_rng(0).uniform(-0.3, 0.3, (16, 4)))
+
+    save_run(model, np.zeros((4, 19)), template, tmp_path / "zero", {})
+    zero = load_trained(tmp_path / "zero")
+    np.testing.assert_array_equal(zero.predict(obs)[0], zero.base.predict(obs)[0])
+    np.testing.assert_array_equal(zero.predict(obs)[0], rollout.base.predict(obs)[0])
+
+    theta = 0.3 * np.random.default_rng(2).standard_normal((4, 19))
+    save_run(model, theta, template, tmp_path / "theta", {})
+    agent = load_trained(tmp_path / "theta")
+    from towfish_agents.common.residual import residual_action
+
+    x = np.clip((obs.astype(np.float64) - mean) / std, -clip, clip)
+    expected = residual_action(agent.base.predict(obs)[0], np.clip(x @ theta[:, :-1].T + theta[:, -1], -1, 1), 0.3)
+    np.testing.assert_allclose(agent.predict(obs)[0], expected, atol=2e-6)
+    ours = residual_action(rollout.base_action(obs), rollout.network_action(theta[None], obs[None])[0], 0.3)
+    np.testing.assert_allclose(agent.predict(obs)[0], ours, atol=2e-6)
+    assert np.abs(agent.predict(obs)[0] - zero.predict(obs)[0]).max() > 0.01
+    rollout.close()
