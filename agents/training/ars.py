@@ -207,9 +207,8 @@ def train_ars(
         for i in range(start, cfg.iterations):
             rng = np.random.default_rng([cfg.seed, i])
             deltas = rng.standard_normal((cfg.n_directions, *theta.shape))
-            thetas = np.concatenate(
-                [theta[None] + cfg.noise * deltas, theta[None] - cfg.noise * deltas, theta[None], np.zeros_like(theta)[None]]
-            )
+            plus, minus = theta[None] + cfg.noise * deltas, theta[None] - cfg.noise * deltas
+            thetas = np.concatenate([plus, minus, theta[None], np.zeros_like(theta)[None]])
             per_set = []
             for rollout, m in rollouts:
                 seeds = [seed_start + i * m + j for j in range(m)]
