@@ -51,6 +51,7 @@ def _stats():
     return rng.normal(0.0, 0.05, 18), rng.uniform(0.05, 0.5, 18)
 
 
+@pytest.mark.slow  # the LQR design (~7 s) and numba warm-up
 def test_crn_plus_and_minus_rollouts_see_the_same_kicks(monkeypatch):
     """θ + νδ and θ − νδ on one seed get the same kick times and jumps (and different returns)."""
     import towfish_env.envs.towfish3d_v0 as v0
@@ -110,6 +111,7 @@ def _template(tmp_path):
     return run
 
 
+@pytest.mark.slow  # three LQR designs (~7 s each on a loaded machine)
 def test_saved_run_replays_lqr_plus_linear_residual(tmp_path):
     """load_trained of the saved run: θ = 0 gives lqr3d:all exactly; θ ≠ 0 gives the rollout's LQR + θ·obs."""
     from towfish_agents.common.trained import load_trained
