@@ -265,7 +265,12 @@ def save_run(model: Any, theta: np.ndarray, template_dir: Path, out_dir: Path, e
     tmp = out_dir / "best_model.tmp.zip"
     model.save(tmp)
     tmp.replace(out_dir / "best_model.zip")
-    for name in ("best_vecnormalize.pkl", "config.yaml"):
-        if not (out_dir / name).is_file():
-            shutil.copyfile(Path(template_dir) / name, out_dir / name)
+    shutil.copyfile(Path(template_dir) / "best_vecnormalize.pkl", out_dir / "best_vecnormalize.pkl")
+    header = (
+        "# The linear residual's weights (action_net) were set by Augmented Random Search\n"
+        "# (towfish_agents.training.ars, settings in ars.json), not by PPO; the keys below are the template run's\n"
+        f"# ({Path(template_dir).name}): its observation statistics, residual and env, which the replay uses.\n"
+    )
+    text = (Path(template_dir) / "config.yaml").read_text()
+    (out_dir / "config.yaml").write_text(text if text.startswith(header) else header + text)
     (out_dir / "ars.json").write_text(json.dumps(extra, indent=1, default=str) + "\n")
