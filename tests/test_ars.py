@@ -142,3 +142,34 @@ def test_saved_run_replays_lqr_plus_linear_residual(tmp_path):
     np.testing.assert_allclose(agent.predict(obs)[0], ours, atol=2e-6)
     assert np.abs(agent.predict(obs)[0] - zero.predict(obs)[0]).max() > 0.01
     rollout.close()
+
+
+class _Quadratic:
+    """An episode set whose return is −‖θ − θ*‖² plus a per-seed offset every policy shares (CRN)."""
+
+    def __init__(self, target):
+        self.target = target
+
+    def returns(self, thetas, seeds):
+        offset = np.array([np.random.default_rng(s).normal(0.0, 3.0) for s in seeds])
+        return -np.sum((thetas - self.target) ** 2, axis=(1, 2))[:, None] + offset[None, :]
+
+
+def test_train_ars_logs_checkpoints_and_resumes(tmp_path):
+    """train_ars converges on the quadratic, writes a log row and θ per iteration, and a rerun resumes."""
+    import csv
+
+    from towfish_agents.training.ars import ARSConfig, train_ars
+
+    target = np.random.default_rng(5).standard_normal((2, 3))
+    rollouts = [(_Quadratic(target), 4)]
+    cfg = ARSConfig(n_directions=6, top_b=3, step_size=0.05, noise=0.05, iterations=150)
+    half = ARSConfig(**{**cfg.__dict__, "iterations": 60})
+    train_ars(rollouts, np.zeros((2, 3)), half, 0, tmp_path)  # "killed" after 60 iterations
+    assert len(list((tmp_path / "checkpoints").glob("theta_*.npy"))) == 60
+    theta = train_ars(rollouts, np.zeros((2, 3)), cfg, 0, tmp_path)  # resumes at iteration 60
+    rows = list(csv.DictReader(open(tmp_path / "ars_log.csv")))
+    assert [int(r["iteration"]) for r in rows] == list(range(150))
+    np.testing.assert_array_equal(np.load(tmp_path / "theta.npy"), theta)
+    assert np.linalg.norm(theta - target) < 0.1 * np.linalg.norm(target)
+    assert float(rows[-1]["return_theta"]) > float(rows[-1]["return_lqr"])  # θ beats θ = 0 on the same seeds
