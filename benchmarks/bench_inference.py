@@ -57,7 +57,7 @@ def numpy_actor(policy):
 
     if policy.base is None:
         return net
-    base, scale = policy.base, float(policy.residual_scale)
+    base, scale = policy.base, policy.residual_scale  # a float, or one per action channel
 
     def residual(obs: np.ndarray) -> np.ndarray:
         return np.clip(base.predict(obs)[0] + scale * net(obs), -1.0, 1.0)

@@ -138,15 +138,28 @@ def save_run(model: Any, stats: Path, folder: Path, config: dict[str, Any]) -> N
     (folder / "config.yaml").write_text(header + yaml.safe_dump(kept, sort_keys=False))
 
 
-def rescale_output(policy: Any, factor: float) -> None:
-    """Multiply the policy's action mean layer by ``factor``: with the residual scale divided by the same
-    factor, the residual policy takes the same actions (wherever the network's output was inside ±1
-    before and is inside ±1 after)."""
+def rescale_output(policy: Any, factor: Any) -> None:
+    """Multiply the policy's action mean layer by ``factor`` (a number, or one per action channel): with the
+    residual scale divided by the same factor, the residual policy takes the same actions (wherever the
+    network's output was inside ±1 before and is inside ±1 after)."""
     import torch
 
     with torch.no_grad():
-        policy.action_net.weight.mul_(factor)
-        policy.action_net.bias.mul_(factor)
+        f = torch.as_tensor(np.broadcast_to(np.asarray(factor, dtype=np.float32), policy.action_net.bias.shape).copy())
+        policy.action_net.weight.mul_(f[:, None])
+        policy.action_net.bias.mul_(f)
+
+
+def scale_arg(text: str) -> float | list[float]:
+    """``--scale``: a number (every action channel) or comma-separated, one per channel (``0.8,2.0``:
+    fins, mass force)."""
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number or comma-separated numbers, got {text!r}") from None
+    if not all(v > 0 for v in values):
+        raise argparse.ArgumentTypeError(f"every entry must be > 0, got {text!r}")
+    return values[0] if len(values) == 1 else values
 
 
 def network_actions(policy: Any, obs_norm: np.ndarray) -> np.ndarray:
@@ -182,7 +195,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", required=True)
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument(
-        "--scale", type=float, default=None, help="new residual scale (the output layer rescaled to keep the actions)"
+        "--scale",
+        type=scale_arg,
+        default=None,
+        help="new residual scale, a number or one per action channel as 0.8,2.0 (the output layer rescaled to keep "
+        "the actions)",
     )
     parser.add_argument("--mix", choices=sorted(MIXES), default="goals")
     parser.add_argument("--first-round", type=int, default=0, help="round number of the first round (its seeds)")
@@ -199,7 +216,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     from towfish_agents.common.config import load_config
-    from towfish_agents.common.residual import base_controller
+    from towfish_agents.common.residual import base_controller, residual_scale
     from towfish_agents.training.experts import expert_labels
     from towfish_agents.training.imitation import (
         LabelSet,
@@ -219,11 +236,14 @@ def main(argv: list[str] | None = None) -> int:
     scenario = training_scenario(cfg)
     base = base_controller(env_settings, cfg.residual.controller, cfg.residual.variant)
     model, vec_normalize = load_start(Path(args.start))
-    start_scale = float(yaml.safe_load((Path(args.start) / "config.yaml").read_text())["residual"]["scale"])
-    scale = start_scale if args.scale is None else float(args.scale)
+    n_actions = int(np.prod(model.action_space.shape))
+    start_scale = residual_scale(
+        yaml.safe_load((Path(args.start) / "config.yaml").read_text())["residual"]["scale"], n_actions
+    )
+    scale = start_scale if args.scale is None else residual_scale(args.scale, n_actions)
     rescale_output(model.policy, start_scale / scale)
     config = cfg.to_yaml_dict()
-    config["residual"] = {**config["residual"], "scale": scale}
+    config["residual"] = {**config["residual"], "scale": scale if np.ndim(scale) == 0 else [float(v) for v in scale]}
     start_policy = copy.deepcopy(model.policy)
     norm = vec_normalize.normalize_obs
     cache = out / "expert_cache"

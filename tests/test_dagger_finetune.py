@@ -29,6 +29,21 @@ def test_rescaled_output_layer_with_the_new_scale_takes_the_same_actions():
     assert np.abs(after).max() < 0.5 + 1e-6  # half the output for twice the reach
 
 
+def test_per_channel_rescale_keeps_the_actions_with_a_per_channel_scale():
+    """1.2 on both channels to [0.8, 2.0] (fins, mass force): each output row scaled by its own factor."""
+    start = pretrained_dir() / "ppo_residual_dagger_mpc_ft"
+    model, vec_normalize = dft.load_start(start)
+    obs = vec_normalize.normalize_obs((0.02 * np.random.default_rng(1).standard_normal((256, 9))).astype(np.float32))
+    before = dft.network_actions(model.policy, obs)
+    new = np.array([0.8, 2.0])
+    dft.rescale_output(model.policy, 1.2 / new)
+    after = dft.network_actions(model.policy, obs)
+    inside = np.all(np.abs(before) < 0.6, axis=1)  # the fin output grows 1.5x: inside ±1 after
+    assert inside.mean() > 0.9
+    np.testing.assert_allclose(new * after[inside], 1.2 * before[inside], atol=1e-6)
+    assert dft.scale_arg("0.8,2") == [0.8, 2.0] and dft.scale_arg("1.2") == 1.2
+
+
 def test_shipped_finetuned_agent_is_a_scale_1_2_residual_without_the_stage_pretrain_section():
     agent = load_trained(pretrained_dir() / "ppo_residual_dagger_mpc_ft", "final")
     assert agent.residual_scale == pytest.approx(1.2)

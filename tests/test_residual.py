@@ -14,7 +14,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 import towfish_env  # noqa: F401
 from towfish_agents.commands.cli import main
 from towfish_agents.common.config import ConfigError, load_config, parse_config
-from towfish_agents.common.residual import ResidualVecEnv, base_controller, residual_action
+from towfish_agents.common.residual import ResidualVecEnv, base_controller, residual_action, residual_scale
 from towfish_agents.common.trained import load_trained
 from towfish_agents.common.vec_env import TowFishSB3VecEnv
 from towfish_env.control.lqr import DEFAULT_VARIANT, LQRPolicy
@@ -97,6 +97,34 @@ def test_residual_action_bounds():
         ResidualVecEnv(DummyVecEnv([lambda: gym.make("TowFish-v0")]), base_controller({}), 0.0)
 
 
+def test_per_channel_scale_scales_each_action_channel():
+    """``scale: [s_fin, s_mass]``: the fin residual by s_fin, the mass force's by s_mass; a scalar as before."""
+    base = np.array([[0.0, 0.0], [0.9, -0.5]], np.float32)
+    rl = np.array([[0.5, 0.5], [1.0, -1.0]], np.float32)
+    np.testing.assert_allclose(residual_action(base, rl, np.array([0.6, 2.0])), [[0.3, 1.0], [1.0, -1.0]], atol=1e-7)
+    np.testing.assert_allclose(residual_action(base[0], rl[0], np.array([0.2, 1.2])), [0.1, 0.6], atol=1e-7)
+    assert residual_scale(1.2, 2) == 1.2 and isinstance(residual_scale(1.2, 2), float)
+    np.testing.assert_array_equal(residual_scale([0.6, 2.0], 2), [0.6, 2.0])
+    venv = ResidualVecEnv(
+        make_vec_env("TowFish-v0", n_envs=1, seed=3, env_kwargs=ENV, vec_env_cls=DummyVecEnv),
+        base_controller(ENV),
+        [0.1, 0.9],
+    )
+    obs, _ = _wrapped_rollout(venv, lambda k, o: np.ones((1, 2), np.float32))
+    ref_obs, _ = _lqr_rollout(3, lambda a, _o: np.clip(a + np.array([0.1, 0.9]), -1, 1).astype(np.float32))
+    np.testing.assert_allclose(obs[:, 0], ref_obs, atol=1e-6)
+
+
+@pytest.mark.parametrize(
+    ("scale", "message"),
+    [([0.6, 2.0, 1.0], "list of 2 entries"), ([0.6], "list of 2 entries"), ([0.6, 0.0], "entries must be > 0")],
+)
+def test_bad_per_channel_scale_is_refused_in_one_line(scale, message):
+    with pytest.raises(ValueError, match=message) as err:
+        ResidualVecEnv(DummyVecEnv([lambda: gym.make("TowFish-v0")]), base_controller({}), scale)
+    assert "\n" not in str(err.value)
+
+
 def test_base_controller_follows_the_env_limits():
     lqr = base_controller({"actuators": "fins", "fin_max_deg": 20.0})
     assert lqr.actuators == "fins" and lqr.variant == DEFAULT_VARIANT and lqr.limits.fin_max_deg == 20.0
@@ -173,6 +201,9 @@ def test_residual_section_defaults_and_round_trip():
     assert parse_config(_cfg(False)).residual is None
     cfg = parse_config(_cfg({"variant": "clipped", "scale": 0.5}))
     assert parse_config(yaml.safe_load(yaml.safe_dump(cfg.to_yaml_dict()))) == cfg
+    cfg = parse_config(_cfg({"scale": [0.8, "2.0"]}))  # one per action channel: fins, mass force
+    assert cfg.residual.scale == [0.8, 2.0]
+    assert parse_config(yaml.safe_load(yaml.safe_dump(cfg.to_yaml_dict()))) == cfg
 
 
 @pytest.mark.parametrize(
@@ -181,6 +212,10 @@ def test_residual_section_defaults_and_round_trip():
         ({"scael": 0.3}, ["residual.scael", "did you mean 'scale'", "allowed keys: controller, scale, variant"]),
         ({"scale": 0.0}, ["residual.scale", "greater than 0"]),
         ({"scale": 2.5}, ["residual.scale", "less than or equal to 2"]),
+        ({"scale": [0.6, -1.0]}, ["residual.scale", "greater than 0"]),
+        ({"scale": [0.6, 2.5]}, ["residual.scale", "less than or equal to 2"]),
+        ({"scale": []}, ["residual.scale", "one entry per action channel"]),
+        ({"scale": [0.6, "wide"]}, ["residual.scale", "a number in (0, 2]"]),
         ({"variant": "highgain"}, ["residual.variant", "clipped", "lowgain"]),
         ({"controller": "pid"}, ["residual.controller", "'lqr'"]),
     ],

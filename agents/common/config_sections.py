@@ -165,6 +165,25 @@ class NormalizeConfig(_Strict):
     clip_reward: Annotated[Real, Field(gt=0.0)] = 10.0
 
 
+def _residual_scale(value: Any) -> float | list[float]:
+    """``residual.scale``: a number in (0, 2], or a non-empty list of them (one per action channel; its length is
+    checked against the env's action channels where the wrapper is built)."""
+    values = list(value) if isinstance(value, (list, tuple)) else [value]
+    if not values:
+        raise ValueError("a per-channel scale needs one entry per action channel, got []")
+    out = []
+    for v in values:
+        x = _to_float(v)
+        if isinstance(x, bool) or not isinstance(x, (int, float)):
+            raise ValueError(f"must be a number in (0, 2] or a list of them, got {value!r}")
+        if not x > 0:
+            raise ValueError(f"must be greater than 0 (each entry), got {value!r}")
+        if not x <= 2:
+            raise ValueError(f"must be less than or equal to 2 (each entry), got {value!r}")
+        out.append(float(x))
+    return out if isinstance(value, (list, tuple)) else out[0]
+
+
 class ResidualConfig(_Strict):
     """``residual:``: learn a correction on top of a fixed controller (residual policy learning).
 
@@ -182,7 +201,10 @@ class ResidualConfig(_Strict):
         description="lqr: an LQRPolicy variant (null = its default); lqr3d: null (the independent lateral and "
         "longitudinal LQRs) or 'coupled' (the full-state LQR, actuators 'all')",
     )
-    scale: Annotated[Real, Field(gt=0.0, le=2.0)] = 0.3
+    scale: Annotated[float | list[float], BeforeValidator(_residual_scale)] = Field(
+        default=0.3,
+        description="the residual's reach in (0, 2]: a number, or one per action channel (e.g. [fin, mass])",
+    )
 
     @field_validator("variant")
     @classmethod

@@ -24,7 +24,7 @@ import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepReturn
 
-__all__ = ["ResidualVecEnv", "base_controller", "residual_action", "wrap_residual"]
+__all__ = ["ResidualVecEnv", "base_controller", "residual_action", "residual_scale", "wrap_residual"]
 
 
 def base_controller(
@@ -76,8 +76,28 @@ def _lqr3d_controller(env_kwargs: dict[str, Any], variant: str | None, env_id: s
         env.close()
 
 
-def residual_action(base_action: np.ndarray, rl_action: np.ndarray, scale: float) -> np.ndarray:
-    """``clip(base + scale * clip(rl, -1, 1), -1, 1)`` as float32 (the env action)."""
+def residual_scale(scale: Any, n_actions: int) -> float | np.ndarray:
+    """``scale`` as the residual wrapper applies it: a float (every action channel), or for a list of
+    ``n_actions`` entries (one per action channel, e.g. ``[fin, mass]`` for actuators ``both``) an array;
+    a one-line ValueError for a wrong length or an entry that is not > 0."""
+    if np.ndim(scale) == 0:
+        if not float(scale) > 0:
+            raise ValueError(f"residual scale must be > 0, got {scale!r}")
+        return float(scale)
+    values = np.asarray(scale, dtype=np.float64).ravel()
+    if values.size != n_actions:
+        raise ValueError(
+            f"residual scale must be a number or a list of {n_actions} entries (one per action channel), "
+            f"got {list(scale)!r}"
+        )
+    if not np.all(values > 0):
+        raise ValueError(f"residual scale entries must be > 0, got {list(scale)!r}")
+    return values
+
+
+def residual_action(base_action: np.ndarray, rl_action: np.ndarray, scale: float | np.ndarray) -> np.ndarray:
+    """``clip(base + scale * clip(rl, -1, 1), -1, 1)`` as float32 (the env action); ``scale`` a float or
+    one entry per action channel (:func:`residual_scale`)."""
     rl = np.clip(np.asarray(rl_action, dtype=np.float64), -1.0, 1.0)
     return np.clip(np.asarray(base_action, dtype=np.float64) + scale * rl, -1.0, 1.0).astype(np.float32)
 
@@ -88,23 +108,23 @@ class ResidualVecEnv(VecEnvWrapper):
     :param venv: the raw (un-normalized) TowFish ``VecEnv``.
     :param base: a controller with SB3's batched ``predict(obs) -> (actions, state)`` on raw
         observations (:func:`base_controller`).
-    :param scale: the residual's authority, as a fraction of the full action range.
+    :param scale: the residual's authority, as a fraction of the full action range: a number, or a list
+        with one entry per action channel (:func:`residual_scale`).
     :param base_obs: the controller sees the first ``base_obs`` observation entries (None: all), e.g. the
         env's own observation without the integrals :mod:`towfish_agents.common.integral_obs` appends.
 
     ``last_base_action`` holds the controller's part of the last action sent (for diagnostics).
     """
 
-    def __init__(self, venv: VecEnv, base: Any, scale: float, base_obs: int | None = None) -> None:
-        if not scale > 0:
-            raise ValueError(f"scale must be > 0, got {scale!r}")
+    def __init__(self, venv: VecEnv, base: Any, scale: Any, base_obs: int | None = None) -> None:
+        scale = residual_scale(scale, int(np.prod(venv.action_space.shape)))
         n_obs = venv.observation_space.shape[0]
         if base_obs is not None and not 1 <= base_obs <= n_obs:
             raise ValueError(f"base_obs must be in [1, {n_obs}] (the observation's length), got {base_obs!r}")
         super().__init__(venv)
         self.base = base
         self.base_obs = base_obs
-        self.scale = float(scale)
+        self.scale = scale
         self._obs: np.ndarray | None = None
         self.last_base_action: np.ndarray | None = None
 

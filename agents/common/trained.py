@@ -62,7 +62,7 @@ class TrainedPolicy:
         clip_obs: float = 10.0,
         epsilon: float = 1e-8,
         base: Any = None,
-        residual_scale: float | None = None,
+        residual_scale: float | np.ndarray | None = None,
         stats_path: Path | None = None,
         env: tuple[str, dict[str, Any]] | None = None,
         integral: Any = None,
@@ -321,7 +321,7 @@ def load_trained(run_dir: str | Path, which: Literal["best", "final"] = "best") 
             model, config, run_dir.name, model_path, *stats, stats_path=stats_path, env=env, integral=integral
         )
     from towfish_agents.common.config import ResidualConfig, nominal_env
-    from towfish_agents.common.residual import base_controller
+    from towfish_agents.common.residual import base_controller, residual_scale
 
     residual = ResidualConfig.model_validate({} if residual is True else residual)
     nominal_id, env_kwargs = nominal_env(config)
@@ -336,7 +336,7 @@ def load_trained(run_dir: str | Path, which: Literal["best", "final"] = "best") 
         model_path,
         *stats,
         base=base,
-        residual_scale=residual.scale,
+        residual_scale=residual_scale(residual.scale, int(np.prod(model.action_space.shape))),
         stats_path=stats_path,
         env=env,
         integral=integral,

@@ -39,7 +39,7 @@ import numpy as np
 import yaml
 
 from towfish_agents.common.config import ConfigError, PretrainConfig, TrainConfig
-from towfish_agents.common.residual import base_controller, residual_action
+from towfish_agents.common.residual import base_controller, residual_action, residual_scale
 from towfish_agents.evaluation.scenarios import Scenario
 from towfish_agents.training.experts import ExpertEpisode, expert_episodes, expert_labels
 
@@ -69,8 +69,9 @@ class NetworkPolicy:
     """An SB3 model's policy on raw observations through its VecNormalize statistics (deterministic);
     with a ``base`` controller, the residual policy ``clip(a_base + scale · a_net, −1, 1)``."""
 
-    def __init__(self, model: Any, vec_normalize: Any | None, base: Any | None = None, scale: float = 1.0) -> None:
-        self.model, self.vec_normalize, self.base, self.scale = model, vec_normalize, base, float(scale)
+    def __init__(self, model: Any, vec_normalize: Any | None, base: Any | None = None, scale: Any = 1.0) -> None:
+        self.model, self.vec_normalize, self.base = model, vec_normalize, base
+        self.scale = residual_scale(scale, int(np.prod(model.action_space.shape)))
 
     def predict(self, obs: np.ndarray, state: Any = None, episode_start: Any = None, deterministic: bool = True):
         raw = np.asarray(obs, dtype=np.float32)
@@ -81,9 +82,11 @@ class NetworkPolicy:
         return residual_action(self.base.predict(raw)[0], action, self.scale), state
 
 
-def residual_targets(base: Any, observations: np.ndarray, actions: np.ndarray, scale: float) -> np.ndarray:
+def residual_targets(base: Any, observations: np.ndarray, actions: np.ndarray, scale: Any) -> np.ndarray:
     """The network outputs that make the residual policy take the expert's ``actions``:
-    ``clip((a* − a_base(obs)) / scale, −1, 1)`` (clipped where the expert leaves the residual's reach)."""
+    ``clip((a* − a_base(obs)) / scale, −1, 1)`` (clipped where the expert leaves the residual's reach);
+    ``scale`` a number or one per action channel."""
+    scale = residual_scale(scale, np.shape(actions)[-1])
     base_actions = np.asarray(base.predict(np.asarray(observations, dtype=np.float32))[0], dtype=np.float64)
     return np.clip((np.asarray(actions, dtype=np.float64) - base_actions) / scale, -1.0, 1.0).astype(np.float32)
 
@@ -357,10 +360,10 @@ def pretrain(model: Any, venv: Any, cfg: TrainConfig, run_dir: Path, log: Any = 
     base = None
     if cfg.residual is not None:
         base = base_controller(env_settings, cfg.residual.controller, cfg.residual.variant)
-        report["residual_scale"] = float(cfg.residual.scale)
+        report["residual_scale"] = cfg.residual.scale
 
     def targets(o: np.ndarray, a: np.ndarray) -> np.ndarray:
-        return a if base is None else residual_targets(base, o, a, float(cfg.residual.scale))
+        return a if base is None else residual_targets(base, o, a, cfg.residual.scale)
 
     def fit(seed: int) -> tuple[list[float], int]:
         obs, act, _, _ = data.arrays()
@@ -391,7 +394,7 @@ def pretrain(model: Any, venv: Any, cfg: TrainConfig, run_dir: Path, log: Any = 
 
     rounds = p.dagger_iterations if p.method == "dagger" else 0
     rng = np.random.default_rng(cfg.seed)
-    network = NetworkPolicy(model, vec_normalize, base, 1.0 if base is None else float(cfg.residual.scale))
+    network = NetworkPolicy(model, vec_normalize, base, 1.0 if base is None else cfg.residual.scale)
     next_seed = p.seed_start + p.demo_episodes if p.dagger_seed_start is None else p.dagger_seed_start
     for r in range(rounds):
         beta = p.beta * p.beta_decay**r
