@@ -1,12 +1,15 @@
 """The 6-DOF MPC's first action in the linear range against the LQRs at one speed, and MPC / LQR episodes.
 
-    nice python -u benchmarks/towfish3d_mpc_gain.py --first-action --speed 0.5
-    nice python -u benchmarks/towfish3d_mpc_gain.py --episode --speed 0.5 --steps 150 [--terminal dare]
+    nice python -u benchmarks/towfish3d_mpc_gain.py --first-action --speed 0.5 [--path-hold RHO] [--env-problem]
+    nice python -u benchmarks/towfish3d_mpc_gain.py --episode --speed 0.5 --steps 150 [--terminal env]
+        [--path-hold RHO] [--env-problem] [--horizon N] [--substeps N] [--tol TOL --max-iter N --cpu S]
 
 ``--first-action``: from small single-state offsets at the trim, the MPC's first command (``mpc3d:all``) against
 −K x of ``lqr3d:all`` (continuous-time design), of the sampled-data design (Van Loan, the MPC's terminal cost) and
 of the DARE of the env's own per-period cost (:func:`env_dare`: the linearized env period, cost on the end state
-and the end-of-period applied inputs). ``--episode``: J of the MPC and of the LQR on ``yaw15_roll10_pitch15``.
+and the end-of-period applied inputs). ``--episode``: J of the MPC (and, without options, of the LQR) on ``--case``,
+with J + ½ sᵀ P s (the linear cost-to-go after the episode's end). Results: docs/towfish3d.md, "MPC against the LQR
+at 0.5 m/s".
 """
 
 from __future__ import annotations
@@ -44,9 +47,18 @@ def env_dare(speed: float, actuators: str = "all", n_substeps: int = 5, params=N
     return np.asarray(k), np.asarray(p), prob
 
 
-def first_action(speed: float) -> None:
+def first_action(speed: float, path_hold: float | None = None, env_problem: bool = False) -> None:
+    from towfish_env.control.model_mpc import ModelMPCPolicy
+    from towfish_env.control.mpc3d import PATH_HOLD, mpc3d_config
+
     params, limits = TOWFISH3D.default_params(), TOWFISH3D.default_limits()
     mpc = mpc3d_policy("all")
+    if env_problem or path_hold is not None:
+        mpc = ModelMPCPolicy(
+            TOWFISH3D, "all", params=params, config=mpc3d_config(3.0, params), servo_path=not env_problem,
+            config_at=lambda v: mpc3d_config(v, params),
+            path_hold=0.0 if env_problem else PATH_HOLD if path_hold is None else path_hold,
+        )  # fmt: skip
     lqr = LQR3DPolicy("all")
     names = list(TOWFISH3D.state.names)
     k_env, _, prob = env_dare(speed)
@@ -70,7 +82,7 @@ def first_action(speed: float) -> None:
         node = prob.node(x, np.zeros(TOWFISH3D.n_input))
         a_env = -(k_env @ node)
         a_env1 = -(k_env1 @ node)
-        print(f"{name} {deg}°  (CPU {cpu:.1f} s)")
+        print(f"{name} {deg}°  (CPU {cpu:.1f} s; servo_path {mpc.servo_path}, path_hold {mpc.path_hold})")
         for label, v in (
             ("mpc", a_mpc), ("lqr3d (continuous)", a_lqr), ("sampled-data (Van Loan)", a_sd),
             ("DARE env cost, 5 sub", a_env), ("DARE env cost, 1 sub", a_env1),
@@ -90,6 +102,7 @@ def episode_j(
     label: str = "yaw15_roll10_pitch15",
     terminal: str = "vanloan",
     path_hold: float | None = None,
+    env_problem: bool = False,
 ) -> None:
     import dataclasses
     import sys
@@ -134,13 +147,14 @@ def episode_j(
         and tol is None
         and terminal == "vanloan"
         and path_hold is None
+        and not env_problem
     ):
         lqr = model_rollout(ep, LQR3DPolicy("all"))
         print(f"lqr3d:all J {-lqr.rewards.sum():.4f}, J + tail {-lqr.rewards.sum() + tail(lqr.nodes[-1]):.4f}")
     cfg = config_at(speed)
     mpc = ModelMPCPolicy(
-        TOWFISH3D, "all", params=params, config=mpc3d_config(3.0, params), servo_path=True, config_at=config_at,
-        path_hold=PATH_HOLD if path_hold is None else path_hold,
+        TOWFISH3D, "all", params=params, config=mpc3d_config(3.0, params), servo_path=not env_problem,
+        config_at=config_at, path_hold=0.0 if env_problem else PATH_HOLD if path_hold is None else path_hold,
     )  # fmt: skip
     if terminal == "env":
         base = mpc.problem
@@ -156,7 +170,8 @@ def episode_j(
     its = np.array(mpc.iterations)
     summary = (
         f"mpc horizon {cfg.horizon} substeps {cfg.n_substeps} max_iter {cfg.max_iter} cpu cap {cfg.max_cpu_time} "
-        f"tol {cfg.tol} terminal {terminal} path_hold {mpc.path_hold}: J {-roll.rewards.sum():.4f}"
+        f"tol {cfg.tol} terminal {terminal} path_hold {mpc.path_hold} servo_path {mpc.servo_path}: "
+        f"J {-roll.rewards.sum():.4f}"
     )
     print(
         f"{summary}, J + tail {-roll.rewards.sum() + tail(roll.nodes[-1]):.4f}, failures {mpc.failures}, solves at "
@@ -179,11 +194,24 @@ def main() -> None:
     ap.add_argument("--tol", type=float)
     ap.add_argument("--terminal", choices=("vanloan", "env"), default="vanloan")
     ap.add_argument("--path-hold", type=float)
+    ap.add_argument("--env-problem", action="store_true", help="the env problem (servo ramp) instead of the relaxation")
     a = ap.parse_args()
     if a.episode:
-        episode_j(a.speed, a.steps, a.horizon, a.substeps, a.max_iter, a.cpu, a.tol, a.case, a.terminal, a.path_hold)
+        episode_j(
+            a.speed,
+            a.steps,
+            a.horizon,
+            a.substeps,
+            a.max_iter,
+            a.cpu,
+            a.tol,
+            a.case,
+            a.terminal,
+            a.path_hold,
+            a.env_problem,
+        )
     if a.first_action:
-        first_action(a.speed)
+        first_action(a.speed, a.path_hold, a.env_problem)
 
 
 if __name__ == "__main__":
