@@ -64,6 +64,23 @@ step_single("TowFishWaves-v2", cable="moordyn")  # its fish kernels (the lines a
 }
 
 
+def assert_same_stateful_predictions(first, second, obs):
+    """``first`` and ``second`` (stateful policies) predict the batches ``obs`` (steps, envs, n_obs) step by step,
+    each on its own recurrent state, episodes starting at step 0: the same actions and states at every step.
+    Returns the last state."""
+    import numpy as np
+
+    states = [None, None]
+    for k, batch in enumerate(obs):
+        start = np.full(len(batch), k == 0)
+        (a0, states[0]), (a1, states[1]) = (
+            p.predict(batch, state=s, episode_start=start) for p, s in zip((first, second), states, strict=True)
+        )
+        np.testing.assert_array_equal(a0, a1)
+        np.testing.assert_array_equal(states[0], states[1])
+    return states[0]
+
+
 def _workers(config: pytest.Config) -> int:
     n = getattr(config.option, "numprocesses", None)
     return n if isinstance(n, int) else 0

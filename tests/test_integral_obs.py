@@ -8,6 +8,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import yaml
+from conftest import assert_same_stateful_predictions
 
 import towfish_env  # noqa: F401
 from towfish_agents.common.config import ConfigError, load_config, parse_config
@@ -285,15 +286,8 @@ def test_shipping_keeps_the_integral_state(run, tmp_path):
     original = load_trained(run)
     assert shipped.stateful
     obs = (0.05 * np.random.default_rng(1).standard_normal((30, 3, 9))).astype(np.float32)
-    states = [None, None]
-    for k, batch in enumerate(obs):
-        start = np.full(3, k == 0)
-        (a0, states[0]), (a1, states[1]) = (
-            p.predict(batch, state=s, episode_start=start) for p, s in zip((original, shipped), states, strict=True)
-        )
-        np.testing.assert_array_equal(a0, a1)
-        np.testing.assert_array_equal(states[0], states[1])
-    assert np.abs(states[0]).max() > 0
+    state = assert_same_stateful_predictions(original, shipped, obs)
+    assert np.abs(state).max() > 0
 
 
 @pytest.mark.slow

@@ -10,6 +10,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import yaml
+from conftest import assert_same_stateful_predictions
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import DummyVecEnv
 
@@ -204,15 +205,8 @@ def test_shipping_keeps_the_lqi_state(run, tmp_path):
     original = load_trained(run)
     assert shipped.stateful and shipped.base_stateful
     obs = (0.05 * np.random.default_rng(1).standard_normal((30, 3, 9))).astype(np.float32)
-    states = [None, None]
-    for k, batch in enumerate(obs):
-        start = np.full(3, k == 0)
-        (a0, states[0]), (a1, states[1]) = (
-            p.predict(batch, state=s, episode_start=start) for p, s in zip((original, shipped), states, strict=True)
-        )
-        np.testing.assert_array_equal(a0, a1)
-        np.testing.assert_array_equal(states[0], states[1])
-    assert states[0].shape == (3, 4) and np.abs(states[0][:, 2:]).max() > 0
+    state = assert_same_stateful_predictions(original, shipped, obs)
+    assert state.shape == (3, 4) and np.abs(state[:, 2:]).max() > 0
 
 
 @pytest.mark.slow
