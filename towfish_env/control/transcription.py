@@ -41,6 +41,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -159,6 +160,37 @@ class Solution:
     lam_g: np.ndarray
     target: np.ndarray | None = None
     """Offset-free problems: the steady state [x̃_s, δ_s, a_s] the plan regulates to."""
+
+
+def solve_nlp(
+    tr: Any, par: np.ndarray, w0: np.ndarray, lam_w0: np.ndarray | None = None, lam_g0: np.ndarray | None = None
+) -> dict[str, Any]:
+    """One IPOPT solve of a transcription ``tr`` (its ``solver``, bounds ``lbw``/``ubw``/``lbg``/``ubg``, per-step
+    ``_cost_fn`` and ``violations``) from the guess ``w0`` (multipliers ``lam_w0``, ``lam_g0`` if given) with the
+    parameters ``par``: the :class:`Solution` fields every transcription shares, the decision vector ``w`` among
+    them; nodes, actions and what else a transcription's layout holds are its own ``unpack``'s."""
+    kwargs = dict(x0=w0, p=par, lbx=tr.lbw, ubx=tr.ubw, lbg=tr.lbg, ubg=tr.ubg)
+    if lam_w0 is not None:
+        kwargs["lam_x0"] = lam_w0
+    if lam_g0 is not None:
+        kwargs["lam_g0"] = lam_g0
+    t0 = time.perf_counter()
+    res = tr.solver(**kwargs)
+    elapsed = time.perf_counter() - t0
+    stats = tr.solver.stats()
+    w = np.array(res["x"]).ravel()
+    return dict(
+        objective=float(res["f"]),
+        step_costs=np.array(tr._cost_fn(w, par)).ravel(),
+        success=bool(stats.get("success", False)),
+        status=str(stats.get("return_status", "?")),
+        iterations=int(stats.get("iter_count", -1)),
+        solve_time=elapsed,
+        violation=tr.violations(w, par),
+        w=w,
+        lam_w=np.array(res["lam_x"]).ravel(),
+        lam_g=np.array(res["lam_g"]).ravel(),
+    )
 
 
 DEFAULT_IPOPT = {
@@ -404,31 +436,6 @@ class Transcription:
         """Solve from initial node ``node0`` = [x̃0, δ0] and guess ``w0``; kicks ``jumps`` (rad/s);
         ``dist`` the disturbance (M_d N·m, Z_d N) of an offset-free problem."""
         par = self.parameters(node0, jumps, dist)
-        kwargs = dict(x0=w0, p=par, lbx=self.lbw, ubx=self.ubw, lbg=self.lbg, ubg=self.ubg)
-        if lam_w0 is not None:
-            kwargs["lam_x0"] = lam_w0
-        if lam_g0 is not None:
-            kwargs["lam_g0"] = lam_g0
-        t0 = time.perf_counter()
-        res = self.solver(**kwargs)
-        elapsed = time.perf_counter() - t0
-        stats = self.solver.stats()
-        w = np.array(res["x"]).ravel()
-        nodes, acts, fins = self.unpack(w, node0)
-        costs = np.array(self._cost_fn(w, par)).ravel()
-        return Solution(
-            objective=float(res["f"]),
-            nodes=nodes,
-            actions=acts,
-            fins=fins,
-            step_costs=costs,
-            success=bool(stats.get("success", False)),
-            status=str(stats.get("return_status", "?")),
-            iterations=int(stats.get("iter_count", -1)),
-            solve_time=elapsed,
-            violation=self.violations(w, par),
-            w=w,
-            lam_w=np.array(res["lam_x"]).ravel(),
-            lam_g=np.array(res["lam_g"]).ravel(),
-            target=self.unpack_target(w),
-        )
+        fields = solve_nlp(self, par, w0, lam_w0, lam_g0)
+        nodes, acts, fins = self.unpack(fields["w"], node0)
+        return Solution(nodes=nodes, actions=acts, fins=fins, target=self.unpack_target(fields["w"]), **fields)

@@ -23,13 +23,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import time
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
-from towfish_env.control.transcription import DEFAULT_IPOPT, HESSIANS, Solution
+from towfish_env.control.transcription import DEFAULT_IPOPT, HESSIANS, Solution, solve_nlp
 from towfish_env.models import Model
 from towfish_env.physics.casadi_model import SMOOTHING
 
@@ -371,29 +370,6 @@ class ModelTranscription:
     ) -> Solution:
         """Solve from node ``node0`` = [x̃0, δ0] and guess ``w0``; ``dist`` (N, n_dist) the known disturbances."""
         par = self.parameters(node0, dist)
-        kwargs = dict(x0=w0, p=par, lbx=self.lbw, ubx=self.ubw, lbg=self.lbg, ubg=self.ubg)
-        if lam_w0 is not None:
-            kwargs["lam_x0"] = lam_w0
-        if lam_g0 is not None:
-            kwargs["lam_g0"] = lam_g0
-        t0 = time.perf_counter()
-        res = self.solver(**kwargs)
-        elapsed = time.perf_counter() - t0
-        stats = self.solver.stats()
-        w = np.array(res["x"]).ravel()
-        nodes, acts = self.unpack(w, node0)
-        return Solution(
-            objective=float(res["f"]),
-            nodes=nodes,
-            actions=acts,
-            fins=None,
-            step_costs=np.array(self._cost_fn(w, par)).ravel(),
-            success=bool(stats.get("success", False)),
-            status=str(stats.get("return_status", "?")),
-            iterations=int(stats.get("iter_count", -1)),
-            solve_time=elapsed,
-            violation=self.violations(w, par),
-            w=w,
-            lam_w=np.array(res["lam_x"]).ravel(),
-            lam_g=np.array(res["lam_g"]).ravel(),
-        )
+        fields = solve_nlp(self, par, w0, lam_w0, lam_g0)
+        nodes, acts = self.unpack(fields["w"], node0)
+        return Solution(nodes=nodes, actions=acts, fins=None, **fields)
