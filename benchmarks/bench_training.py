@@ -54,7 +54,7 @@ def measure(config: Path, steps: int, threads: int, repeats: int) -> dict:
 
 def throughput(args: argparse.Namespace) -> None:
     rows = []
-    plan = [("ppo_sampling", 3 * 4096), ("sac_sampling", 1000)]
+    plan = [(name, 3 * 4096 if name.startswith("ppo") else 2000) for name in args.configs]
     for name, steps in plan:
         for threads in (1, 2):
             row = measure(ROOT / "configs" / f"{name}.yaml", steps, threads, args.repeats)
@@ -173,6 +173,12 @@ def main() -> None:
     sub = parser.add_subparsers(dest="what", required=True)
     p = sub.add_parser("throughput", help="steps/s of PPO and SAC with the full configs' hyperparameters")
     p.add_argument("--repeats", type=int, default=2)
+    p.add_argument(
+        "--configs",
+        nargs="+",
+        default=["ppo_sampling", "sac_sampling", "sac_search_n4"],
+        help="config names in configs/ (PPO configs time 3 x 4096 steps, SAC configs 2000)",
+    )
     w = sub.add_parser("wall-times", help="table of finished runs (summary.json + evaluations.npz)")
     w.add_argument("runs", nargs="?", default=str(ROOT / "runs"))
     for sp in (p, w):
