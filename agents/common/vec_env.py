@@ -37,10 +37,14 @@ class _BatchedSB3VecEnv(VecEnv):
 
     venv: Any
 
-    def _init_monitor(
-        self, n_envs: int, monitor: bool, monitor_dir: str | os.PathLike | None, override: bool, env_id: str
+    def _init_batched(
+        self, venv: Any, monitor: bool, monitor_dir: str | os.PathLike | None, override: bool, env_id: str
     ) -> None:
-        """Episode statistics, as one Monitor per env would keep them (and its CSV files with a directory)."""
+        """Wrap the batched ``venv`` (built with same-step autoreset) and keep the episode statistics as one
+        Monitor per env would keep them (and its CSV files with a directory)."""
+        self.venv = venv
+        n_envs = venv.num_envs
+        VecEnv.__init__(self, n_envs, venv.single_observation_space, venv.single_action_space)
         self._actions: np.ndarray | None = None
         self.monitor = monitor or monitor_dir is not None
         self._t_start = time.time()
@@ -54,6 +58,14 @@ class _BatchedSB3VecEnv(VecEnv):
                 ResultsWriter(os.path.join(monitor_dir, str(i)), header=header, override_existing=override)
                 for i in range(n_envs)
             ]
+
+    def _after_reset(self) -> None:
+        """What follows every reset: empty reset infos, fresh episode counts, seeds and options used up."""
+        self.reset_infos = [{} for _ in range(self.num_envs)]
+        self._ep_return[:] = 0.0
+        self._ep_length[:] = 0
+        self._reset_seeds()
+        self._reset_options()
 
     def _count(self, rewards: np.ndarray) -> None:
         if self.monitor:
@@ -128,14 +140,13 @@ class TowFishSB3VecEnv(_BatchedSB3VecEnv):
         monitor_override_existing: bool = True,
         **env_kwargs: Any,
     ) -> None:
-        env_kwargs.pop("autoreset_mode", None)
-        self.venv = TowFishVectorEnv(num_envs=n_envs, autoreset_mode=AutoresetMode.SAME_STEP, **env_kwargs)
         self.info_keys = tuple(info_keys)
         unknown = set(self.info_keys) - set(INFO_COLUMNS)
         if unknown:
             raise ValueError(f"info_keys {sorted(unknown)} are unknown; allowed: {sorted(INFO_COLUMNS)}")
-        super().__init__(n_envs, self.venv.single_observation_space, self.venv.single_action_space)
-        self._init_monitor(n_envs, monitor, monitor_dir, monitor_override_existing, "TowFish-v0")
+        env_kwargs.pop("autoreset_mode", None)
+        venv = TowFishVectorEnv(num_envs=n_envs, autoreset_mode=AutoresetMode.SAME_STEP, **env_kwargs)
+        self._init_batched(venv, monitor, monitor_dir, monitor_override_existing, "TowFish-v0")
 
     # ---- SB3 VecEnv API ----
     def reset(self) -> np.ndarray:
@@ -151,11 +162,7 @@ class TowFishSB3VecEnv(_BatchedSB3VecEnv):
                     mask = np.array([o == opt for o in options]) & ~done
                     done |= mask
                     obs, _ = self.venv.reset(seed=seeds, options={**opt, "reset_mask": mask})
-        self.reset_infos = [{} for _ in range(self.num_envs)]
-        self._ep_return[:] = 0.0
-        self._ep_length[:] = 0
-        self._reset_seeds()
-        self._reset_options()
+        self._after_reset()
         return obs
 
     def step_wait(self) -> VecEnvStepReturn:
@@ -205,9 +212,8 @@ class TowFish3DSB3VecEnv(_BatchedSB3VecEnv):
         from towfish_env.envs.towfish3d_v0 import TowFish3DVectorEnv
 
         env_kwargs.pop("autoreset_mode", None)
-        self.venv = TowFish3DVectorEnv(num_envs=n_envs, autoreset_mode=AutoresetMode.SAME_STEP, **env_kwargs)
-        super().__init__(n_envs, self.venv.single_observation_space, self.venv.single_action_space)
-        self._init_monitor(n_envs, monitor, monitor_dir, monitor_override_existing, "TowFish3D-v0")
+        venv = TowFish3DVectorEnv(num_envs=n_envs, autoreset_mode=AutoresetMode.SAME_STEP, **env_kwargs)
+        self._init_batched(venv, monitor, monitor_dir, monitor_override_existing, "TowFish3D-v0")
 
     def reset(self) -> np.ndarray:
         """Reset every env with the seeds of :meth:`seed` (None: continue its generator) and one options dict."""
@@ -215,11 +221,7 @@ class TowFish3DSB3VecEnv(_BatchedSB3VecEnv):
         if any(o != options[0] for o in options):
             raise NotImplementedError("TowFish3DSB3VecEnv resets all envs with one options dict")
         obs, _ = self.venv.reset(seed=list(self._seeds), options=dict(options[0]) or None)
-        self.reset_infos = [{} for _ in range(self.num_envs)]
-        self._ep_return[:] = 0.0
-        self._ep_length[:] = 0
-        self._reset_seeds()
-        self._reset_options()
+        self._after_reset()
         return obs
 
     def step_wait(self) -> VecEnvStepReturn:
