@@ -264,6 +264,19 @@ def chain_accelerations(px, pz, vx, vz, seg, node, vbar, ux, uz, seg_len, tens, 
 
 
 @njit(cache=True)
+def _place_segment(i, gx, gz, seg, ux, uz, tens, seg_len, px, pz):
+    """Segment i − 1 carries the force (gx, gz) that holds node i: its direction, tension, stretched length,
+    and node i − 1's position one stretched length back along it."""
+    t = math.sqrt(gx * gx + gz * gz)
+    ux[i - 1] = gx / t
+    uz[i - 1] = gz / t
+    tens[i - 1] = t
+    seg_len[i - 1] = seg[i - 1, S_L0] * (1.0 + strain_of(t, seg[i - 1]))
+    px[i - 1] = px[i] - seg_len[i - 1] * ux[i - 1]
+    pz[i - 1] = pz[i] - seg_len[i - 1] * uz[i - 1]
+
+
+@njit(cache=True)
 def static_march(seg, node, vbar, fbar, nose_x, nose_z, px, pz, tens):
     """The calm towing shape at V̄ with the fish's nose at (nose_x, nose_z) pulled forward by F̄:
     node positions into px, pz, segment tensions into tens, marched from the nose to the stern.
@@ -295,15 +308,7 @@ def static_march(seg, node, vbar, fbar, nose_x, nose_z, px, pz, tens):
             gx = -1e-9
         res = 1.0
         for it in range(2000):
-            t = math.sqrt(gx * gx + gz * gz)
-            ux[i - 1] = gx / t
-            uz[i - 1] = gz / t
-            tens[i - 1] = t
-            seg_len[i - 1] = seg[i - 1, S_L0] * (1.0 + strain_of(t, seg[i - 1]))
-            px[i - 1] = px[i] - seg_len[i - 1] * ux[i - 1]
-            pz[i - 1] = pz[i] - seg_len[i - 1] * uz[i - 1]
-            if node[i, N_SPLIT] == 0.0:  # interior: the tangent needs node i + 1 and i − 1
-                pass
+            _place_segment(i, gx, gz, seg, ux, uz, tens, seg_len, px, pz)
             node_loads(i, px, pz, vx, vz, ux, uz, seg_len, node, vbar, acc)
             nx = bx + acc[0]
             nz = bz + acc[1]
@@ -313,13 +318,7 @@ def static_march(seg, node, vbar, fbar, nose_x, nose_z, px, pz, tens):
             gz += relax * (nz - gz)
             if res <= 1e-13 * (abs(nx) + abs(nz)):
                 break
-        t = math.sqrt(gx * gx + gz * gz)
-        ux[i - 1] = gx / t
-        uz[i - 1] = gz / t
-        tens[i - 1] = t
-        seg_len[i - 1] = seg[i - 1, S_L0] * (1.0 + strain_of(t, seg[i - 1]))
-        px[i - 1] = px[i] - seg_len[i - 1] * ux[i - 1]
-        pz[i - 1] = pz[i] - seg_len[i - 1] * uz[i - 1]
+        _place_segment(i, gx, gz, seg, ux, uz, tens, seg_len, px, pz)
         worst = max(worst, res / max(abs(gx) + abs(gz), 1e-300))
     return worst
 
