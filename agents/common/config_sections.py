@@ -175,9 +175,8 @@ class NormalizeConfig(_Strict):
     clip_reward: Annotated[Real, Field(gt=0.0)] = 10.0
 
 
-def _residual_scale(value: Any) -> float | list[float]:
-    """``residual.scale``: a number in (0, 2], or a non-empty list of them (one per action channel; its length is
-    checked against the env's action channels where the wrapper is built)."""
+def _channel_scale(value: Any, where: Any) -> float | list[float]:
+    """One reach: a number in (0, 2] or a non-empty list of them (one per action channel)."""
     values = list(value) if isinstance(value, (list, tuple)) else [value]
     if not values:
         raise ValueError("a per-channel scale needs one entry per action channel, got []")
@@ -185,13 +184,45 @@ def _residual_scale(value: Any) -> float | list[float]:
     for v in values:
         x = _to_float(v)
         if isinstance(x, bool) or not isinstance(x, (int, float)):
-            raise ValueError(f"must be a number in (0, 2] or a list of them, got {value!r}")
+            raise ValueError(f"must be a number in (0, 2] or a list of them, got {where!r}")
         if not x > 0:
-            raise ValueError(f"must be greater than 0 (each entry), got {value!r}")
+            raise ValueError(f"must be greater than 0 (each entry), got {where!r}")
         if not x <= 2:
-            raise ValueError(f"must be less than or equal to 2 (each entry), got {value!r}")
+            raise ValueError(f"must be less than or equal to 2 (each entry), got {where!r}")
         out.append(float(x))
     return out if isinstance(value, (list, tuple)) else out[0]
+
+
+def _residual_scale(value: Any) -> float | list[float] | dict[float, float | list[float]]:
+    """``residual.scale``: a number in (0, 2], a non-empty list of them (one per action channel; its length is
+    checked against the env's action channels where the wrapper is built), or a mapping speed (m/s, in the
+    speed range) -> such a reach, at least two knots, every knot the same shape (the reach over speed,
+    interpolated linearly between knots and held constant outside them: a speed-dependent residual)."""
+    if not isinstance(value, dict):
+        return _channel_scale(value, value)
+    if len(value) < 2:
+        raise ValueError(
+            f"a speed-dependent scale needs at least two knots {{speed: scale, ...}} (one knot is a plain scale), "
+            f"got {value!r}"
+        )
+    knots: dict[float, float | list[float]] = {}
+    for speed, scale in value.items():
+        v = _to_float(speed)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not SPEED_RANGE[0] <= v <= SPEED_RANGE[1]:
+            raise ValueError(
+                f"speed-dependent scale: knot speeds must be numbers in [{SPEED_RANGE[0]}, {SPEED_RANGE[1]}] m/s, "
+                f"got {speed!r}"
+            )
+        if float(v) in knots:
+            raise ValueError(f"speed-dependent scale: knot speed {float(v)} m/s is given twice in {value!r}")
+        knots[float(v)] = _channel_scale(scale, value)
+    shapes = {len(k) if isinstance(k, list) else 0 for k in knots.values()}
+    if len(shapes) > 1:
+        raise ValueError(
+            "speed-dependent scale: every knot must be a number, or every knot a list of the same length, "
+            f"got {value!r}"
+        )
+    return dict(sorted(knots.items()))
 
 
 class ResidualConfig(_Strict):
@@ -213,9 +244,11 @@ class ResidualConfig(_Strict):
         "lqr3d: null (the independent lateral and longitudinal LQRs) or 'coupled' (the full-state LQR, "
         "actuators 'all')",
     )
-    scale: Annotated[float | list[float], BeforeValidator(_residual_scale)] = Field(
+    scale: Annotated[float | list[float] | dict[float, float | list[float]], BeforeValidator(_residual_scale)] = Field(
         default=0.3,
-        description="the residual's reach in (0, 2]: a number, or one per action channel (e.g. [fin, mass])",
+        description="the residual's reach in (0, 2]: a number, one per action channel (e.g. [fin, mass]), or a "
+        "mapping speed (m/s) -> reach with at least two knots (e.g. {0.5: [1.0, 0.5], 3.0: [1.2, 2.0]}), "
+        "interpolated linearly in the observed speed between knots, constant outside them",
     )
     zero_init: bool = Field(
         default=False,

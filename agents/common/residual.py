@@ -6,8 +6,13 @@ The agent does not replace the LQR, it corrects it: the env receives
 
 where ``a_lqr`` is :class:`towfish_env.control.lqr.LQRPolicy` (TowFish3D-v0:
 :class:`towfish_env.models.towfish3d.LQR3DPolicy`) on the raw observation and ``a_rl`` in
-[-1, 1] the agent's action. A residual near zero *is* the LQR, so training starts at the LQR's
-cost J and RL only has to learn what the linear design misses (fin saturation and rate limits,
+[-1, 1] the agent's action. ``scale`` (the residual's reach) is a number, one per action channel, or
+a :class:`SpeedScale`: per channel, piecewise linear in the speed the observation carries, so a
+multi-speed agent can have a wide reach where the expert needs it (the mass force after a kick at
+3 m/s) and a narrow one, with finer resolution, where it does not (0.5 m/s).
+
+A residual near zero *is* the LQR, so training starts at the LQR's cost J and RL only has to
+learn what the linear design misses (fin saturation and rate limits,
 rail stops, the nonlinear hydrodynamics). Observations and rewards are unchanged: the reward is
 still the −J integrand, so the learned policy is judged on the same metric as the LQR.
 
@@ -32,7 +37,9 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepR
 
 __all__ = [
     "ResidualVecEnv",
+    "SpeedScale",
     "base_controller",
+    "reach_at",
     "residual_action",
     "residual_scale",
     "wrap_residual",
@@ -97,10 +104,84 @@ def _lqr3d_controller(env_kwargs: dict[str, Any], variant: str | None, env_id: s
         env.close()
 
 
-def residual_scale(scale: Any, n_actions: int) -> float | np.ndarray:
-    """``scale`` as the residual wrapper applies it: a float (every action channel), or for a list of
-    ``n_actions`` entries (one per action channel, e.g. ``[fin, mass]`` for actuators ``both``) an array;
-    a one-line ValueError for a wrong length or an entry that is not > 0."""
+class SpeedScale:
+    """A residual reach that depends on the speed: per action channel, linear in V̄ between knots, constant
+    outside them (``np.interp``).
+
+    :param knots: speed (m/s) -> reach, a number (every channel) or one entry per channel; at least two knots,
+        speeds distinct, reaches > 0.
+    :param n_actions: the number of action channels.
+    :param env_id: the env whose observation carries the speed (decoded by its model,
+        :func:`towfish_env.models.base.model_for_env`; TowFish-v0: V̄ = 1.75 + 1.25 · obs[8]).
+    """
+
+    def __init__(self, knots: dict[Any, Any], n_actions: int, env_id: str = "TowFish-v0") -> None:
+        from towfish_env.models.base import model_for_env
+
+        if not isinstance(knots, dict) or len(knots) < 2:
+            raise ValueError(
+                f"a speed-dependent residual scale needs at least two knots {{speed: scale}}, got {knots!r}"
+            )
+        try:
+            speeds = np.array([float(v) for v in knots], dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"speed-dependent residual scale: knot speeds must be numbers, got {list(knots)!r}"
+            ) from None
+        if not np.all(np.isfinite(speeds)) or np.unique(speeds).size != speeds.size:
+            raise ValueError(
+                f"speed-dependent residual scale: knot speeds must be finite and distinct, got {list(knots)!r}"
+            )
+        rows = [
+            np.broadcast_to(np.asarray(residual_scale(s, n_actions), dtype=np.float64), (n_actions,))
+            for s in knots.values()
+        ]
+        order = np.argsort(speeds)
+        self.speeds = speeds[order]
+        self.values = np.asarray(rows)[order]
+        self.env_id = env_id
+        self._model = model_for_env(env_id)
+        self._params, self._limits = self._model.default_params(), self._model.default_limits()
+
+    def __call__(self, speed: Any) -> np.ndarray:
+        """The reach at ``speed`` (m/s): (n_actions,) for a number, (n, n_actions) for n speeds."""
+        v = np.asarray(speed, dtype=np.float64)
+        out = np.stack([np.interp(v, self.speeds, self.values[:, c]) for c in range(self.values.shape[1])], axis=-1)
+        return out
+
+    def at_obs(self, obs: np.ndarray) -> np.ndarray:
+        """The reach for raw observation(s) of ``env_id``: (n_actions,) for one, (n, n_actions) for a batch."""
+        obs = np.asarray(obs)
+        speed = self._model.decode_obs(self._params, self._limits, obs).speed
+        return self(speed[0] if obs.ndim == 1 else speed)
+
+    def to_config(self) -> dict[float, list[float]]:
+        """The ``residual.scale`` mapping of this reach (speed -> one entry per channel)."""
+        return {float(v): [float(x) for x in row] for v, row in zip(self.speeds, self.values, strict=True)}
+
+    def __eq__(self, other: object) -> bool:
+        return (
+            isinstance(other, SpeedScale)
+            and self.env_id == other.env_id
+            and np.array_equal(self.speeds, other.speeds)
+            and np.array_equal(self.values, other.values)
+        )
+
+    def __repr__(self) -> str:
+        return f"SpeedScale({self.to_config()!r}, env_id={self.env_id!r})"
+
+
+def residual_scale(scale: Any, n_actions: int, env_id: str = "TowFish-v0") -> float | np.ndarray | SpeedScale:
+    """``scale`` as the residual wrapper applies it: a float (every action channel), for a list of
+    ``n_actions`` entries (one per action channel, e.g. ``[fin, mass]`` for actuators ``both``) an array, for a
+    mapping speed -> such a reach a :class:`SpeedScale` on ``env_id``'s observation; a one-line ValueError for a
+    wrong length or an entry that is not > 0."""
+    if isinstance(scale, SpeedScale):
+        if scale.values.shape[1] != n_actions:
+            raise ValueError(f"residual scale has {scale.values.shape[1]} channels, the action {n_actions}")
+        return scale
+    if isinstance(scale, dict):
+        return SpeedScale(scale, n_actions, env_id)
     if np.ndim(scale) == 0:
         if not float(scale) > 0:
             raise ValueError(f"residual scale must be > 0, got {scale!r}")
@@ -116,11 +197,28 @@ def residual_scale(scale: Any, n_actions: int) -> float | np.ndarray:
     return values
 
 
-def residual_action(base_action: np.ndarray, rl_action: np.ndarray, scale: float | np.ndarray) -> np.ndarray:
-    """``clip(base + scale * clip(rl, -1, 1), -1, 1)`` as float32 (the env action); ``scale`` a float or
-    one entry per action channel (:func:`residual_scale`)."""
+def reach_at(scale: float | np.ndarray | SpeedScale, obs: np.ndarray | None) -> float | np.ndarray:
+    """The reach :func:`residual_action` applies for raw observation(s) ``obs`` (the base controller's):
+    ``scale`` itself unless it is a :class:`SpeedScale`, which needs ``obs`` (a one-line TypeError without)."""
+    if not isinstance(scale, SpeedScale):
+        return scale
+    if obs is None:
+        raise TypeError("a speed-dependent residual scale needs the observation (obs=) to read the speed from")
+    return scale.at_obs(obs)
+
+
+def residual_action(
+    base_action: np.ndarray,
+    rl_action: np.ndarray,
+    scale: float | np.ndarray | SpeedScale,
+    obs: np.ndarray | None = None,
+) -> np.ndarray:
+    """``clip(base + scale * clip(rl, -1, 1), -1, 1)`` as float32 (the env action); ``scale`` a float, one
+    entry per action channel, or a :class:`SpeedScale` evaluated at the speed of the raw observation(s) ``obs``
+    (:func:`residual_scale`)."""
     rl = np.clip(np.asarray(rl_action, dtype=np.float64), -1.0, 1.0)
-    return np.clip(np.asarray(base_action, dtype=np.float64) + scale * rl, -1.0, 1.0).astype(np.float32)
+    reach = reach_at(scale, obs)
+    return np.clip(np.asarray(base_action, dtype=np.float64) + reach * rl, -1.0, 1.0).astype(np.float32)
 
 
 class ResidualVecEnv(VecEnvWrapper):
@@ -129,8 +227,8 @@ class ResidualVecEnv(VecEnvWrapper):
     :param venv: the raw (un-normalized) TowFish ``VecEnv``.
     :param base: a controller with SB3's batched ``predict(obs) -> (actions, state)`` on raw
         observations (:func:`base_controller`).
-    :param scale: the residual's authority, as a fraction of the full action range: a number, or a list
-        with one entry per action channel (:func:`residual_scale`).
+    :param scale: the residual's authority, as a fraction of the full action range: a number, a list
+        with one entry per action channel, or a mapping speed -> reach (:func:`residual_scale`).
     :param base_obs: the controller sees the first ``base_obs`` observation entries (None: all), e.g. the
         env's own observation without the integrals :mod:`towfish_agents.common.integral_obs` appends.
 
@@ -138,8 +236,10 @@ class ResidualVecEnv(VecEnvWrapper):
     stateful base ``base_state`` the state its last call returned (one row per env; None before it).
     """
 
-    def __init__(self, venv: VecEnv, base: Any, scale: Any, base_obs: int | None = None) -> None:
-        scale = residual_scale(scale, int(np.prod(venv.action_space.shape)))
+    def __init__(
+        self, venv: VecEnv, base: Any, scale: Any, base_obs: int | None = None, env_id: str = "TowFish-v0"
+    ) -> None:
+        scale = residual_scale(scale, int(np.prod(venv.action_space.shape)), env_id)
         n_obs = venv.observation_space.shape[0]
         if base_obs is not None and not 1 <= base_obs <= n_obs:
             raise ValueError(f"base_obs must be in [1, {n_obs}] (the observation's length), got {base_obs!r}")
@@ -171,7 +271,7 @@ class ResidualVecEnv(VecEnvWrapper):
             self._episode_start = np.zeros(self.num_envs, dtype=bool)
         else:
             self.last_base_action, _ = self.base.predict(obs)
-        self.venv.step_async(residual_action(self.last_base_action, actions, self.scale))
+        self.venv.step_async(residual_action(self.last_base_action, actions, self.scale, obs))
 
     def step_wait(self) -> VecEnvStepReturn:
         obs, rewards, dones, infos = self.venv.step_wait()
@@ -191,7 +291,7 @@ def wrap_residual(
     if residual is None:
         return venv
     base = base_controller(env_kwargs, residual.controller, residual.variant, env_id)
-    return ResidualVecEnv(venv, base, residual.scale, base_obs=base_obs)
+    return ResidualVecEnv(venv, base, residual.scale, base_obs=base_obs, env_id=env_id)
 
 
 def zero_action_layer(model: Any) -> None:

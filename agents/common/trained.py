@@ -196,7 +196,7 @@ class TrainedPolicy:
                 parts.append(np.asarray(base_state, dtype=np.float64).reshape(n_rows, -1))
             else:
                 base_action = self.base.predict(obs)[0]
-            action = residual_action(base_action, action, self.residual_scale)
+            action = residual_action(base_action, action, self.residual_scale, obs)
         next_state = None
         if parts:
             next_state = np.concatenate(parts, axis=1)
@@ -358,7 +358,7 @@ def load_trained(run_dir: str | Path, which: Literal["best", "final"] = "best") 
         model_path,
         *stats,
         base=base,
-        residual_scale=residual_scale(residual.scale, int(np.prod(model.action_space.shape))),
+        residual_scale=residual_scale(residual.scale, int(np.prod(model.action_space.shape)), nominal_id),
         stats_path=stats_path,
         env=env,
         integral=integral,

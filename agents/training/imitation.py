@@ -39,7 +39,7 @@ import numpy as np
 import yaml
 
 from towfish_agents.common.config import ConfigError, PretrainConfig, TrainConfig
-from towfish_agents.common.residual import base_controller, residual_action, residual_scale
+from towfish_agents.common.residual import base_controller, reach_at, residual_action, residual_scale
 from towfish_agents.evaluation.scenarios import Scenario
 from towfish_agents.training.experts import ExpertEpisode, expert_episodes, expert_labels
 
@@ -79,15 +79,16 @@ class NetworkPolicy:
         action, state = self.model.policy.predict(x, deterministic=True)
         if self.base is None:
             return action, state
-        return residual_action(self.base.predict(raw)[0], action, self.scale), state
+        return residual_action(self.base.predict(raw)[0], action, self.scale, raw), state
 
 
 def residual_targets(base: Any, observations: np.ndarray, actions: np.ndarray, scale: Any) -> np.ndarray:
     """The network outputs that make the residual policy take the expert's ``actions``:
     ``clip((a* − a_base(obs)) / scale, −1, 1)`` (clipped where the expert leaves the residual's reach);
-    ``scale`` a number or one per action channel."""
-    scale = residual_scale(scale, np.shape(actions)[-1])
-    base_actions = np.asarray(base.predict(np.asarray(observations, dtype=np.float32))[0], dtype=np.float64)
+    ``scale`` a number, one per action channel, or a speed-dependent reach (evaluated at each row's speed)."""
+    observations = np.asarray(observations, dtype=np.float32)
+    scale = reach_at(residual_scale(scale, np.shape(actions)[-1]), observations)
+    base_actions = np.asarray(base.predict(observations)[0], dtype=np.float64)
     return np.clip((np.asarray(actions, dtype=np.float64) - base_actions) / scale, -1.0, 1.0).astype(np.float32)
 
 
