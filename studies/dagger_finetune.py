@@ -20,6 +20,11 @@ function is unchanged before the first update. Each round:
    policy (the KL of two Gaussians of equal fixed spread is the squared mean difference), standing
    in for the earlier stages' labels where the new ones are few.
 
+``--scale`` changes the residual's reach: a number or one per channel rescales the output layer so the start
+network takes the same actions; a speed-dependent reach (``0.5=1.0,0.5;3=1.2,2.0``, ``residual.scale`` as a
+mapping) cannot be matched by one layer, so the anchor's targets are the start network's residual converted to
+the new reach at each anchor state's speed, and the fit moves the network there.
+
 The result is a run folder (``<out>/final_model.zip``, ``vecnormalize.pkl``, ``config.yaml``,
 ``dagger_finetune.json``) that ``towfish evaluate --policy <out>@final`` loads like any pretraining.
 Command (docs/training.md, "DAgger fine-tuning at 3 m/s"):
@@ -150,9 +155,21 @@ def rescale_output(policy: Any, factor: Any) -> None:
         policy.action_net.bias.mul_(f)
 
 
-def scale_arg(text: str) -> float | list[float]:
-    """``--scale``: a number (every action channel) or comma-separated, one per channel (``0.8,2.0``:
-    fins, mass force)."""
+def scale_arg(text: str) -> float | list[float] | dict[float, float | list[float]]:
+    """``--scale``: a number (every action channel), comma-separated, one per channel (``0.8,2.0``: fins, mass
+    force), or a speed-dependent reach as ``speed=reach`` knots separated by ``;`` (``0.5=1.0,0.5;3=1.2,2.0``)."""
+    if "=" in text:
+        knots: dict[float, float | list[float]] = {}
+        for part in text.split(";"):
+            speed, sep, reach = part.partition("=")
+            try:
+                v = float(speed)
+            except ValueError:
+                raise argparse.ArgumentTypeError(f"knot speed must be a number, got {speed!r} in {text!r}") from None
+            if not sep or v in knots:
+                raise argparse.ArgumentTypeError(f"knots must be distinct speed=reach pairs, got {text!r}")
+            knots[v] = scale_arg(reach)
+        return knots
     try:
         values = [float(v) for v in text.split(",")]
     except ValueError:
@@ -160,6 +177,15 @@ def scale_arg(text: str) -> float | list[float]:
     if not all(v > 0 for v in values):
         raise argparse.ArgumentTypeError(f"every entry must be > 0, got {text!r}")
     return values[0] if len(values) == 1 else values
+
+
+def anchor_targets(outputs: np.ndarray, obs: np.ndarray, start_scale: Any, scale: Any) -> np.ndarray:
+    """Network outputs at reach ``scale`` that give the residual ``start_scale · outputs`` of the start network
+    on raw observations ``obs`` (each row at its own speed for a speed-dependent reach), clipped to ±1."""
+    from towfish_agents.common.residual import reach_at
+
+    factor = np.asarray(reach_at(start_scale, obs), dtype=np.float64) / reach_at(scale, obs)
+    return np.clip(np.asarray(outputs, dtype=np.float64) * factor, -1.0, 1.0).astype(np.float32)
 
 
 def network_actions(policy: Any, obs_norm: np.ndarray) -> np.ndarray:
@@ -216,7 +242,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     from towfish_agents.common.config import load_config
-    from towfish_agents.common.residual import base_controller, residual_scale
+    from towfish_agents.common.residual import SpeedScale, base_controller, residual_scale
     from towfish_agents.training.experts import expert_labels
     from towfish_agents.training.imitation import (
         LabelSet,
@@ -241,9 +267,16 @@ def main(argv: list[str] | None = None) -> int:
         yaml.safe_load((Path(args.start) / "config.yaml").read_text())["residual"]["scale"], n_actions
     )
     scale = start_scale if args.scale is None else residual_scale(args.scale, n_actions)
-    rescale_output(model.policy, start_scale / scale)
+    by_speed = isinstance(scale, SpeedScale)
+    if isinstance(start_scale, SpeedScale) and scale != start_scale:
+        raise SystemExit("--scale: the start network has a speed-dependent reach; keep it (leave --scale out)")
+    if by_speed:  # no output layer keeps the actions at every speed: the fit moves the network to the new reach
+        reach = scale.to_config()
+    else:
+        rescale_output(model.policy, start_scale / scale)
+        reach = scale if np.ndim(scale) == 0 else [float(v) for v in scale]
     config = cfg.to_yaml_dict()
-    config["residual"] = {**config["residual"], "scale": scale if np.ndim(scale) == 0 else [float(v) for v in scale]}
+    config["residual"] = {**config["residual"], "scale": reach}
     start_policy = copy.deepcopy(model.policy)
     norm = vec_normalize.normalize_obs
     cache = out / "expert_cache"
@@ -262,7 +295,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.anchor_from:
         log(f"anchor_from {args.anchor_from}: {anchor.load(Path(args.anchor_from), anchor_tag, env_settings)} states")
     else:
-        start_net = NetworkPolicy(model, vec_normalize, base, scale)
+        start_net = NetworkPolicy(model, vec_normalize, base, start_scale if by_speed else scale)
         for k in range(args.anchor_episodes):
             sc = dataclasses.replace(scenario, speed=(0.5, 3.0))
             if k % 3 == 2:
@@ -278,6 +311,8 @@ def main(argv: list[str] | None = None) -> int:
         obs, act, _, _ = data.arrays()
         a_obs, a_act, _, _ = anchor.arrays()
         all_obs = np.concatenate([obs, a_obs])
+        if by_speed:  # the anchor holds the start network's outputs at its own reach: the same residual at the new one
+            a_act = anchor_targets(a_act, a_obs, start_scale, scale)
         all_tgt = np.concatenate([residual_targets(base, obs, act, scale), a_act])
         w = np.concatenate(
             [speed_weights(obs, args.speed_weight), np.full(a_obs.shape[0], args.anchor_weight, dtype=np.float32)]

@@ -72,7 +72,9 @@ def grid_stats(policy: Any, speeds: list[float]) -> list[dict[str, Any]]:
             while True:
                 o = np.asarray(obs, dtype=np.float32)[None]
                 net = policy.network_action(o).astype(np.float64)[0]
-                scale = policy.residual_scale_at(o)[0] if hasattr(policy, "residual_scale_at") else policy.residual_scale
+                scale = (
+                    policy.residual_scale_at(o)[0] if hasattr(policy, "residual_scale_at") else policy.residual_scale
+                )
                 base = np.asarray(policy.base.predict(o)[0], dtype=np.float64)[0]
                 a = np.clip(base + scale * np.clip(net, -1, 1), -1, 1)
                 nets.append(net)
@@ -113,7 +115,9 @@ def main(argv: list[str] | None = None) -> int:
         result["label_stats"] = label_stats(policy, args.labels)
         print("band m/s | labels | beyond reach [fin, mass] | network at bound | RMS action error")
         for r in result["label_stats"]:
-            print(f"  {r['band_m_s']} | {r['labels']} | {r['beyond_reach']} | {r['network_at_bound']} | {r['rms_error']}")
+            print(
+                f"  {r['band_m_s']} | {r['labels']} | {r['beyond_reach']} | {r['network_at_bound']} | {r['rms_error']}"
+            )
     if not args.no_grid:
         result["grid"] = grid_stats(policy, args.speeds)
         print("speed | scenario | J | network at bound [fin, mass] | bound bites")

@@ -64,3 +64,26 @@ def test_big_kick_episodes_double_the_kick_spread_only():
     }
     assert big.reset_options == {"initial_pitch_deg": 0.0}
     assert len({seed for _, _, seed, _ in jobs}) == len(jobs)
+
+
+def test_speed_dependent_scale_argument_and_anchor_targets_keep_the_start_residual():
+    """``--scale 0.5=1.0,0.5;3=1.2,2.0``: knots; the anchor's targets at the new reach give the start residual."""
+    from towfish_agents.common.residual import SpeedScale, residual_action
+
+    knots = dft.scale_arg("3=1.2,2.0;0.5=1.0,0.5")
+    assert knots == {3.0: [1.2, 2.0], 0.5: [1.0, 0.5]}
+    for bad in ("0.5=1.0;0.5=1.2", "fast=1.0;3=1.2", "0.5=0;3=1.2"):
+        with pytest.raises(Exception, match=r"knot|distinct|> 0"):
+            dft.scale_arg(bad)
+    rng = np.random.default_rng(2)
+    obs = (0.1 * rng.standard_normal((64, 9))).astype(np.float32)
+    obs[:, 8] = rng.uniform(-1.0, 1.0, 64)  # speeds over 0.5 ... 3 m/s
+    outputs = rng.uniform(-0.4, 0.4, (64, 2)).astype(np.float32)
+    scale = SpeedScale(knots, 2)
+    targets = dft.anchor_targets(outputs, obs, 1.2, scale)
+    base = np.zeros((64, 2))
+    inside = np.all(np.abs(outputs * 1.2 / scale.at_obs(obs)) < 1.0, axis=1)
+    assert inside.mean() > 0.8
+    np.testing.assert_allclose(
+        residual_action(base, targets, scale, obs)[inside], residual_action(base, outputs, 1.2)[inside], atol=1e-6
+    )

@@ -206,7 +206,8 @@ def test_bad_knots_are_refused_in_one_line(tmp_path, scale, needle):
         ({0.5: [1.0, 0.5, 1.0], 3.0: [1.2, 2.0, 1.0]}, "list of 2 entries"),
         ({0.5: 1.0}, "at least two knots"),
         ({0.5: 1.0, "x": 1.2}, "knot speeds must be numbers"),
-        ({0.5: 1.0, 0.50: 1.0, 1: -1.0}, "entries must be > 0|must be > 0"),
+        ({0.5: 1.0, 1: -1.0}, "must be > 0"),
+        ({0.5: 1.0, "0.5": 1.2}, "finite and distinct"),
     ],
 )
 def test_bad_knots_are_refused_in_one_line_by_the_wrapper(knots, needle):
