@@ -30,6 +30,7 @@ SPEC = "mpc:both"
 
 def label_stats(policy: Any, labels: Path) -> list[dict[str, Any]]:
     """Per speed band: label count, share beyond the reach and at the network's bound (per channel), RMS error."""
+    from towfish_agents.common.residual import reach_at
     from towfish_agents.training.imitation import LabelSet
     from towfish_env.physics.parameters import SPEED_RANGE
 
@@ -38,7 +39,7 @@ def label_stats(policy: Any, labels: Path) -> list[dict[str, Any]]:
     obs, act, _, _ = data.arrays()
     lo, hi = SPEED_RANGE
     speed = 0.5 * (lo + hi) + 0.5 * (hi - lo) * obs[:, 8].astype(np.float64)
-    scale = policy.residual_scale_at(obs) if hasattr(policy, "residual_scale_at") else policy.residual_scale
+    scale = reach_at(policy.residual_scale, obs)
     base = np.asarray(policy.base.predict(obs)[0], dtype=np.float64)
     need = (act - base) / scale
     net = policy.network_action(obs).astype(np.float64)
@@ -60,6 +61,7 @@ def label_stats(policy: Any, labels: Path) -> list[dict[str, Any]]:
 
 def grid_stats(policy: Any, speeds: list[float]) -> list[dict[str, Any]]:
     """Per speed and grid scenario: J, share of steps with the network at its bound, share where the bound bites."""
+    from towfish_agents.common.residual import reach_at
     from towfish_agents.evaluation.scenarios import load_suite
 
     suite = load_suite("suite_v2_deterministic")
@@ -72,9 +74,7 @@ def grid_stats(policy: Any, speeds: list[float]) -> list[dict[str, Any]]:
             while True:
                 o = np.asarray(obs, dtype=np.float32)[None]
                 net = policy.network_action(o).astype(np.float64)[0]
-                scale = (
-                    policy.residual_scale_at(o)[0] if hasattr(policy, "residual_scale_at") else policy.residual_scale
-                )
+                scale = np.asarray(reach_at(policy.residual_scale, o), dtype=np.float64).reshape(-1)
                 base = np.asarray(policy.base.predict(o)[0], dtype=np.float64)[0]
                 a = np.clip(base + scale * np.clip(net, -1, 1), -1, 1)
                 nets.append(net)
