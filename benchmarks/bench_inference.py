@@ -57,10 +57,12 @@ def numpy_actor(policy):
 
     if policy.base is None:
         return net
-    base, scale = policy.base, policy.residual_scale  # a float, or one per action channel
+    from towfish_agents.common.residual import reach_at
+
+    base, scale = policy.base, policy.residual_scale  # a float, one per action channel, or by speed
 
     def residual(obs: np.ndarray) -> np.ndarray:
-        return np.clip(base.predict(obs)[0] + scale * net(obs), -1.0, 1.0)
+        return np.clip(base.predict(obs)[0] + reach_at(scale, obs) * net(obs), -1.0, 1.0)
 
     return residual
 

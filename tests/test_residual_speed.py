@@ -214,3 +214,19 @@ def test_bad_knots_are_refused_in_one_line_by_the_wrapper(knots, needle):
     with pytest.raises(ValueError, match=needle) as err:
         ResidualVecEnv(DummyVecEnv([lambda: gym.make("TowFish-v0")]), base_controller({}), knots)
     assert "\n" not in str(err.value)
+
+
+@pytest.mark.parametrize(("env_id", "n_obs", "n_act"), [("TowFish-v0", 9, 2), ("TowFish3D-v0", None, 4)])
+def test_speed_read_off_the_observation_is_the_models_decoded_speed(env_id, n_obs, n_act):
+    """SpeedScale reads V̄ from one observation entry (found once from the model's decode_obs): the same speed as
+    decode_obs on random observations, one at a time (the per-step path) and in a batch."""
+    from towfish_env.models.base import model_for_env
+
+    model = model_for_env(env_id)
+    n_obs = model.n_obs if n_obs is None else n_obs
+    obs = np.random.default_rng(5).uniform(-1.3, 1.3, (200, n_obs))
+    speed = model.decode_obs(model.default_params(), model.default_limits(), obs).speed
+    s = SpeedScale({0.5: 0.4, 1.2: 1.5, 3.0: 0.9}, n_act, env_id)
+    expected = np.stack([np.interp(speed, s.speeds, s.values[:, c]) for c in range(n_act)], axis=-1)
+    np.testing.assert_allclose(s.at_obs(obs), expected, atol=1e-12)
+    np.testing.assert_allclose(np.stack([s.at_obs(o) for o in obs]), expected, atol=1e-12)

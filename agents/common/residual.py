@@ -29,6 +29,7 @@ in every ``VecEnv`` (``DummyVecEnv``, the batched TowFish adapters: each signals
 
 from __future__ import annotations
 
+import bisect
 from typing import Any
 
 import numpy as np
@@ -139,21 +140,28 @@ class SpeedScale:
         order = np.argsort(speeds)
         self.speeds = speeds[order]
         self.values = np.asarray(rows)[order]
+        self._slopes = np.diff(self.values, axis=0) / np.diff(self.speeds)[:, None]
+        self._knots = [float(v) for v in self.speeds]
         self.env_id = env_id
-        self._model = model_for_env(env_id)
-        self._params, self._limits = self._model.default_params(), self._model.default_limits()
+        self.speed_index, self._offset, self._gain, self._range = _speed_entry(model_for_env(env_id))
 
     def __call__(self, speed: Any) -> np.ndarray:
-        """The reach at ``speed`` (m/s): (n_actions,) for a number, (n, n_actions) for n speeds."""
-        v = np.asarray(speed, dtype=np.float64)
-        out = np.stack([np.interp(v, self.speeds, self.values[:, c]) for c in range(self.values.shape[1])], axis=-1)
-        return out
+        """The reach at ``speed`` (m/s): (n_actions,) for a number, (n, n_actions) for n speeds (per channel
+        ``np.interp(speed, speeds, values[:, c])``, in one pass for every channel)."""
+        v = np.clip(np.asarray(speed, dtype=np.float64), self.speeds[0], self.speeds[-1])
+        k = np.clip(np.searchsorted(self.speeds, v, side="right") - 1, 0, self.speeds.size - 2)
+        return self.values[k] + (v - self.speeds[k])[..., None] * self._slopes[k]
 
     def at_obs(self, obs: np.ndarray) -> np.ndarray:
         """The reach for raw observation(s) of ``env_id``: (n_actions,) for one, (n, n_actions) for a batch."""
         obs = np.asarray(obs)
-        speed = self._model.decode_obs(self._params, self._limits, obs).speed
-        return self(speed[0] if obs.ndim == 1 else speed)
+        if obs.ndim == 1:  # one control step: in Python floats (numpy's per-call overhead is most of the cost)
+            v = min(max(self._offset + self._gain * float(obs[self.speed_index]), self._range[0]), self._range[1])
+            v = min(max(v, self._knots[0]), self._knots[-1])
+            k = min(max(bisect.bisect_right(self._knots, v) - 1, 0), len(self._knots) - 2)
+            return self.values[k] + (v - self._knots[k]) * self._slopes[k]
+        speed = np.clip(self._offset + self._gain * obs[..., self.speed_index].astype(np.float64), *self._range)
+        return self(speed)
 
     def to_config(self) -> dict[float, list[float]]:
         """The ``residual.scale`` mapping of this reach (speed -> one entry per channel)."""
@@ -169,6 +177,35 @@ class SpeedScale:
 
     def __repr__(self) -> str:
         return f"SpeedScale({self.to_config()!r}, env_id={self.env_id!r})"
+
+
+def _speed_entry(model: Any) -> tuple[int, float, float, tuple[float, float]]:
+    """Where ``model``'s observation carries the speed: (index, offset, gain, speed range) with
+    V̄ = clip(offset + gain · obs[index], range), read off its ``decode_obs`` once (a one-line ValueError for a
+    model whose speed is not one observation entry, linearly)."""
+    params, limits = model.default_params(), model.default_limits()
+    n_obs = int(model.n_obs)
+
+    def speed(obs: np.ndarray) -> np.ndarray:
+        return np.asarray(model.decode_obs(params, limits, obs).speed, dtype=np.float64)
+
+    zero = speed(np.zeros((1, n_obs)))[0]
+    probes = speed(0.25 * np.eye(n_obs)) - zero
+    moved = np.flatnonzero(np.abs(probes) > 1e-12)
+    if moved.size != 1:
+        raise ValueError(f"a speed-dependent residual scale needs the speed in one observation entry of {model.name}")
+    i = int(moved[0])
+    gain = float(probes[i]) / 0.25
+    lo, hi = (
+        speed(np.full((1, n_obs), -1e6) * np.eye(n_obs)[i])[0],
+        speed(np.full((1, n_obs), 1e6) * np.eye(n_obs)[i])[0],
+    )
+    check = np.linspace(-0.9, 0.9, 7)[:, None] * np.eye(n_obs)[i]
+    if not np.allclose(speed(check), np.clip(zero + gain * check[:, i], min(lo, hi), max(lo, hi)), atol=1e-9):
+        raise ValueError(
+            f"a speed-dependent residual scale needs the speed linear in one observation entry of {model.name}"
+        )
+    return i, float(zero), gain, (float(min(lo, hi)), float(max(lo, hi)))
 
 
 def residual_scale(scale: Any, n_actions: int, env_id: str = "TowFish-v0") -> float | np.ndarray | SpeedScale:
