@@ -87,3 +87,12 @@ def test_speed_dependent_scale_argument_and_anchor_targets_keep_the_start_residu
     np.testing.assert_allclose(
         residual_action(base, targets, scale, obs)[inside], residual_action(base, outputs, 1.2)[inside], atol=1e-6
     )
+
+
+def test_shipped_speed_reach_agent_has_its_schedule_and_no_stage_pretrain_section():
+    from towfish_agents.common.residual import SpeedScale
+
+    agent = load_trained(pretrained_dir() / "ppo_residual_dagger_mpc_speed", "final")
+    knots = {0.5: [0.6, 0.5], 1.0: [0.8, 0.5], 2.0: [0.8, 0.8], 3.0: [0.6, 1.4]}
+    assert agent.residual_scale == SpeedScale(knots, 2)
+    assert agent.config["residual"]["scale"] == knots and "pretrain" not in agent.config
