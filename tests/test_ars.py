@@ -173,3 +173,71 @@ def test_train_ars_logs_checkpoints_and_resumes(tmp_path):
     np.testing.assert_array_equal(np.load(tmp_path / "theta.npy"), theta)
     assert np.linalg.norm(theta - target) < 0.1 * np.linalg.norm(target)
     assert float(rows[-1]["return_theta"]) > float(rows[-1]["return_lqr"])  # θ beats θ = 0 on the same seeds
+
+
+V0_KWARGS = {
+    "speed": 3.0,
+    "actuators": "both",
+    "initial_pitch_deg": 15.0,
+    "fin_max_deg": 25.0,
+    "fin_rate_deg_s": 60.0,
+    "force_max": 200.0,
+    "kick_rate": 0.5,
+    "kick_std_deg_s": 10.0,
+}
+
+
+def _episode_return(policy, seed, kwargs=V0_KWARGS):
+    """Undiscounted return of ``policy`` (SB3 predict on raw obs) on gym.make("TowFish-v0") reset with ``seed``."""
+    import gymnasium as gym
+
+    import towfish_env  # noqa: F401
+
+    env = gym.make("TowFish-v0", **kwargs)
+    obs, _ = env.reset(seed=seed)
+    total, done = 0.0, False
+    while not done:
+        obs, reward, terminated, truncated, _ = env.step(policy.predict(obs)[0])
+        total += reward
+        done = terminated or truncated
+    env.close()
+    return total
+
+
+@pytest.mark.slow  # the LQR design and the numba warm-up
+def test_linear_policy_from_scratch_replays_its_training_return(tmp_path):
+    """A plain linear policy on TowFish-v0 (no controller in it): the saved run's replay through load_trained
+    on a single env returns exactly what the batched training rollout returned for θ on that seed, and the
+    rollout's reference row is the default LQR's return on the same episode."""
+    from towfish_agents.common.residual import base_controller
+    from towfish_agents.common.trained import load_trained
+    from towfish_agents.training.ars import LinearPolicyRollout, random_action_stats, read_template, write_template
+
+    seeds = [300_000 + i for i in range(4)]
+    mean, var = random_action_stats("TowFish-v0", V0_KWARGS, seeds)
+    again = random_action_stats("TowFish-v0", V0_KWARGS, seeds)
+    np.testing.assert_array_equal(mean, again[0])  # reproducible
+    assert np.all(var[:8] > 0)  # every channel the actuators move varies (the speed, fixed here, does not)
+    template = write_template(tmp_path / "template", "TowFish-v0", V0_KWARGS, mean, var)
+    model, mean_t, std_t, clip = read_template(template)
+    np.testing.assert_array_equal(mean_t, mean)
+    rollout = LinearPolicyRollout(V0_KWARGS, mean_t, std_t, clip)
+    assert rollout.base is None
+    theta = (0.2 * np.random.default_rng(4).standard_normal((2, 10))).astype(np.float32).astype(np.float64)
+    theta[:, 8] = 0.0  # the speed channel is constant
+    seed = 100_003
+    r = rollout.returns(np.stack([theta, np.zeros_like(theta)]), [seed - 1, seed], reference=True)
+    assert r.shape == (3, 2)
+    zero = r[1, 1]
+
+    save_run(model, theta, template, tmp_path / "theta", {"iteration": 0})
+    agent = load_trained(tmp_path / "theta")
+    assert agent.base is None and agent.env_id == "TowFish-v0"
+    assert _episode_return(agent, seed) == r[0, 1]
+    lqr = base_controller(V0_KWARGS, "lqr", None)
+    assert lqr.name == "lqr:both:lowgain"  # the default LQR, as `towfish evaluate --policy lqr` builds it
+    assert _episode_return(lqr, seed) == r[2, 1]
+    save_run(model, np.zeros_like(theta), template, tmp_path / "zero", {})
+    assert _episode_return(load_trained(tmp_path / "zero"), seed) == zero
+    assert len({r[0, 1], zero, r[2, 1]}) == 3  # three different policies
+    rollout.close()

@@ -1,12 +1,22 @@
-"""Augmented Random Search (Mania, Guy & Recht 2018) for a linear residual on TowFish3D-v0's LQR.
+"""Augmented Random Search (Mania, Guy & Recht 2018) for linear policies on the tow-fish envs.
 
-The policy is the one a PPO run with ``net_arch: {pi: []}`` and ``residual: {controller: lqr3d}`` replays
-(:class:`towfish_agents.common.residual.ResidualVecEnv`, :func:`towfish_agents.common.trained.load_trained`):
+Two policies, both the one a PPO run with ``net_arch: {pi: []}`` replays
+(:func:`towfish_agents.common.trained.load_trained`), obs_n = clip((obs - μ) / σ, -c, c), θ = [W | b]
+(n_act × (n_obs + 1)):
 
-    a = clip(a_lqr(obs) + scale * clip(θ [obs_n; 1], -1, 1), -1, 1),   obs_n = clip((obs - μ) / σ, -c, c)
+* **a linear residual on a controller** (``residual: {controller: lqr3d | lqr}``,
+  :class:`towfish_agents.common.residual.ResidualVecEnv`), θ = 0 is the controller exactly:
 
-with θ = [W | b] (n_act × (n_obs + 1)) and the observation statistics (μ, σ, c) fixed, taken from a template
-run's VecNormalize pickle. θ = 0 is the LQR exactly.
+      a = clip(a_base(obs) + scale * clip(θ [obs_n; 1], -1, 1), -1, 1)
+
+* **a plain linear policy** (no controller in it; from θ = 0, i.e. zero action, this is model-free RL from
+  scratch):
+
+      a = clip(θ [obs_n; 1], -1, 1)
+
+The observation statistics (μ, σ, c) are fixed: a template run's VecNormalize pickle (:func:`read_template`),
+or for a policy from scratch the statistics of seeded rollouts of uniformly random actions
+(:func:`random_action_stats`) written into a template run by :func:`write_template`.
 
 One ARS iteration (V1-t of the paper, fixed normalization): draw ``n_directions`` δ_k ~ N(0, I), evaluate
 θ ± ν δ_k on the *same* batch of seeded episodes (common random numbers: the kicks of an episode are drawn from
@@ -16,8 +26,9 @@ the ``top_b`` directions of largest max(R+, R−) and step
     θ ← θ + α / (b σ_R) Σ_k (R+_k − R−_k) δ_k
 
 where R is the mean undiscounted episode return (−J) over the batch and σ_R the standard deviation of the 2b
-kept returns. Each batch also runs θ and θ = 0 (the LQR) on the same episodes, so every iteration logs the
-ratio J(θ) / J(LQR) on fresh, paired episodes.
+kept returns. Each batch also runs θ and a reference controller (the LQR: θ = 0 of a residual, the env's
+default LQR for a policy from scratch) on the same episodes, so every iteration logs the ratio J(θ) / J(LQR)
+on fresh, paired episodes.
 
 :func:`save_run` writes θ into the template's PPO zip (``action_net``) beside the template's VecNormalize
 pickle and config, the layout ``towfish evaluate --policy runs/<run>`` loads.
@@ -38,10 +49,14 @@ import numpy as np
 
 __all__ = [
     "ARSConfig",
+    "LinearPolicyRollout",
     "LinearResidualRollout",
     "ars_update",
+    "random_action_stats",
+    "read_template",
     "save_run",
     "train_ars",
+    "write_template",
 ]
 
 
@@ -74,13 +89,125 @@ def ars_update(
     return theta + step_size / (top_b * sigma) * step
 
 
-class LinearResidualRollout:
-    """Mean returns of linear residuals θ (K, n_act, n_obs + 1) on seeded TowFish3D-v0 episodes, batched.
+class LinearPolicyRollout:
+    """Mean returns of linear policies θ (K, n_act, n_obs + 1) on seeded episodes of ``env_id``, batched.
 
-    :param env_kwargs: ``TowFish3D-v0`` keyword arguments (speed, actuators, kicks, ...), one episode set.
+    :param env_kwargs: the env's keyword arguments (speed, actuators, kicks, ...), one episode set.
     :param obs_mean, obs_std, clip_obs: the fixed observation normalization.
-    :param scale: the residual's authority (``residual.scale``).
+    :param env_id: ``"TowFish-v0"`` or ``"TowFish3D-v0"`` (a natively batched env: ``gym.make_vec``).
+    :param base: None (the plain linear policy) or the residual's controller (``"lqr"`` on TowFish-v0,
+        ``"lqr3d"`` on TowFish3D-v0; :func:`towfish_agents.common.residual.base_controller`), with ``variant``.
+    :param scale: the residual's authority (``residual.scale``; unused without a base).
+    :param reset_options: ``env.reset(options=...)`` of every episode.
+
+    ``reference`` is the controller the log compares θ with: the base (θ = 0) for a residual, else the env's
+    default LQR (``lqr`` or ``lqr3d``, as ``towfish evaluate --policy lqr`` builds it).
     """
+
+    def __init__(
+        self,
+        env_kwargs: dict[str, Any],
+        obs_mean: np.ndarray,
+        obs_std: np.ndarray,
+        clip_obs: float,
+        env_id: str = "TowFish-v0",
+        base: str | None = None,
+        variant: str | None = None,
+        scale: float = 1.0,
+        reset_options: dict[str, Any] | None = None,
+    ) -> None:
+        from towfish_agents.common.residual import base_controller
+
+        if env_id not in _ENV_CONTROLLER:
+            raise ValueError(f"env_id must be one of {sorted(_ENV_CONTROLLER)}, got {env_id!r}")
+        self.env_id = env_id
+        self.env_kwargs = dict(env_kwargs)
+        self.reset_options = dict(reset_options or {})
+        self.mean = np.asarray(obs_mean, dtype=np.float64)
+        self.std = np.asarray(obs_std, dtype=np.float64)
+        self.clip = float(clip_obs)
+        self.scale = float(scale)
+        self.base = None if base is None else base_controller(self.env_kwargs, base, variant, env_id)
+        self.reference = self.base or base_controller(self.env_kwargs, _ENV_CONTROLLER[env_id], None, env_id)
+        self._envs: dict[int, Any] = {}
+
+    def _env(self, n: int):
+        if n not in self._envs:
+            import gymnasium as gym
+
+            import towfish_env  # noqa: F401  (registers the envs)
+
+            self._envs[n] = gym.make_vec(
+                self.env_id, num_envs=n, vectorization_mode="vector_entry_point", **self.env_kwargs
+            )
+        return self._envs[n]
+
+    def close(self) -> None:
+        for env in self._envs.values():
+            env.close()
+        self._envs.clear()
+
+    def controller_action(self, controller: Any, obs: np.ndarray) -> np.ndarray:
+        """A controller's action for a batch of raw observations (TowFish3D-v0's LQR: one gain product when
+        the rows share a speed)."""
+        if self.env_id != "TowFish3D-v0":
+            return controller.predict(obs)[0]
+        from towfish_env.models.towfish3d import TOWFISH3D
+
+        decoded = TOWFISH3D.decode_obs(controller.params, controller.limits, obs)
+        speeds = np.asarray(decoded.speed, dtype=float)
+        if not np.all(speeds == speeds[0]):
+            return controller.predict(obs)[0]
+        u = -np.asarray(decoded.x) @ controller.gain(float(speeds[0])).T
+        return np.clip(u[:, controller.cols] / controller._high[controller.cols], -1.0, 1.0).astype(np.float32)
+
+    def base_action(self, obs: np.ndarray) -> np.ndarray:
+        """The residual's controller's action for a batch of raw observations."""
+        return self.controller_action(self.base, obs)
+
+    def network_action(self, thetas: np.ndarray, obs: np.ndarray) -> np.ndarray:
+        """clip(θ_k [obs_n; 1], -1, 1) for obs (K, M, n_obs): (K, M, n_act)."""
+        x = np.asarray(obs, dtype=np.float32).astype(np.float64)
+        x = np.clip((x - self.mean) / self.std, -self.clip, self.clip)
+        a = np.einsum("kij,kmj->kmi", thetas[:, :, :-1], x) + thetas[:, None, :, -1]
+        return np.clip(a, -1.0, 1.0).astype(np.float32)
+
+    def returns(
+        self, thetas: np.ndarray, seeds: Sequence[int], max_steps: int | None = None, reference: bool = False
+    ) -> np.ndarray:
+        """Undiscounted returns (K, M): policy k on the episode reset with ``seeds[m]`` (every k sees it);
+        ``max_steps`` cuts the episodes short (None: the env's 600 steps). ``reference``: one more row,
+        the reference controller on the same episodes (in the same batch)."""
+        from towfish_agents.common.residual import residual_action
+
+        thetas = np.asarray(thetas, dtype=np.float64)
+        k, m = thetas.shape[0], len(seeds)
+        rows = (k + int(reference)) * m
+        env = self._env(rows)
+        obs, _ = env.reset(seed=[int(s) for _ in range(rows // m) for s in seeds], options=self.reset_options or None)
+        total = np.zeros(rows)
+        alive = np.ones(rows, dtype=bool)
+        action = np.zeros((rows, *env.single_action_space.shape), dtype=np.float32)
+        for _ in range(env.max_episode_steps if max_steps is None else max_steps):
+            net = self.network_action(thetas, obs[: k * m].reshape(k, m, -1)).reshape(k * m, -1)
+            if self.base is not None:
+                base = self.base_action(obs)  # every row: the reference rows' action is the base's (θ = 0)
+                action[: k * m] = residual_action(base[: k * m], net, self.scale)
+                action[k * m :] = base[k * m :]
+            else:
+                action[: k * m] = net
+                if reference:
+                    action[k * m :] = self.controller_action(self.reference, obs[k * m :])
+            obs, reward, terminated, truncated, _ = env.step(action)
+            total += np.where(alive, reward, 0.0)
+            alive &= ~(terminated | truncated)
+            if not alive.any():
+                break
+        return total.reshape(rows // m, m)
+
+
+class LinearResidualRollout(LinearPolicyRollout):
+    """:class:`LinearPolicyRollout` of a linear residual on TowFish3D-v0's LQR (``lqr3d``, all actuators)."""
 
     def __init__(
         self,
@@ -91,72 +218,11 @@ class LinearResidualRollout:
         scale: float,
         reset_options: dict[str, Any] | None = None,
     ) -> None:
-        from towfish_agents.common.residual import base_controller
+        super().__init__(env_kwargs, obs_mean, obs_std, clip_obs, "TowFish3D-v0", "lqr3d", None, scale, reset_options)
 
-        self.env_kwargs = dict(env_kwargs)
-        self.reset_options = dict(reset_options or {})
-        self.mean = np.asarray(obs_mean, dtype=np.float64)
-        self.std = np.asarray(obs_std, dtype=np.float64)
-        self.clip = float(clip_obs)
-        self.scale = float(scale)
-        self.base = base_controller(self.env_kwargs, "lqr3d", None, "TowFish3D-v0")
-        self._envs: dict[int, Any] = {}
 
-    def _env(self, n: int):
-        if n not in self._envs:
-            import gymnasium as gym
-
-            import towfish_env  # noqa: F401  (registers the envs)
-
-            self._envs[n] = gym.make_vec(
-                "TowFish3D-v0", num_envs=n, vectorization_mode="vector_entry_point", **self.env_kwargs
-            )
-        return self._envs[n]
-
-    def close(self) -> None:
-        for env in self._envs.values():
-            env.close()
-        self._envs.clear()
-
-    def base_action(self, obs: np.ndarray) -> np.ndarray:
-        """The LQR's action for a batch of raw observations (one gain product when the rows share a speed)."""
-        from towfish_env.models.towfish3d import TOWFISH3D
-
-        base = self.base
-        decoded = TOWFISH3D.decode_obs(base.params, base.limits, obs)
-        speeds = np.asarray(decoded.speed, dtype=float)
-        if not np.all(speeds == speeds[0]):
-            return base.predict(obs)[0]
-        u = -np.asarray(decoded.x) @ base.gain(float(speeds[0])).T
-        return np.clip(u[:, base.cols] / base._high[base.cols], -1.0, 1.0).astype(np.float32)
-
-    def network_action(self, thetas: np.ndarray, obs: np.ndarray) -> np.ndarray:
-        """clip(θ_k [obs_n; 1], -1, 1) for obs (K, M, n_obs): (K, M, n_act)."""
-        x = np.asarray(obs, dtype=np.float32).astype(np.float64)
-        x = np.clip((x - self.mean) / self.std, -self.clip, self.clip)
-        a = np.einsum("kij,kmj->kmi", thetas[:, :, :-1], x) + thetas[:, None, :, -1]
-        return np.clip(a, -1.0, 1.0).astype(np.float32)
-
-    def returns(self, thetas: np.ndarray, seeds: Sequence[int], max_steps: int | None = None) -> np.ndarray:
-        """Undiscounted returns (K, M): policy k on the episode reset with ``seeds[m]`` (every k sees it);
-        ``max_steps`` cuts the episodes short (None: the env's 600 steps)."""
-        from towfish_agents.common.residual import residual_action
-
-        thetas = np.asarray(thetas, dtype=np.float64)
-        k, m = thetas.shape[0], len(seeds)
-        env = self._env(k * m)
-        obs, _ = env.reset(seed=[int(s) for _ in range(k) for s in seeds], options=self.reset_options or None)
-        total = np.zeros(k * m)
-        alive = np.ones(k * m, dtype=bool)
-        for _ in range(env.max_episode_steps if max_steps is None else max_steps):
-            net = self.network_action(thetas, obs.reshape(k, m, -1)).reshape(k * m, -1)
-            action = residual_action(self.base_action(obs), net, self.scale)
-            obs, reward, terminated, truncated, _ = env.step(action)
-            total += np.where(alive, reward, 0.0)
-            alive &= ~(terminated | truncated)
-            if not alive.any():
-                break
-        return total.reshape(k, m)
+_ENV_CONTROLLER = {"TowFish-v0": "lqr", "TowFish3D-v0": "lqr3d"}
+"""The env's LQR (:func:`towfish_agents.common.residual.base_controller`'s name): the from-scratch reference."""
 
 
 @dataclass
@@ -173,7 +239,7 @@ class ARSConfig:
 
 
 def train_ars(
-    rollouts: Sequence[tuple[LinearResidualRollout, int]],
+    rollouts: Sequence[tuple[LinearPolicyRollout, int]],
     theta0: np.ndarray,
     cfg: ARSConfig,
     seed_start: int,
@@ -181,6 +247,9 @@ def train_ars(
     on_iteration: Callable[[int, np.ndarray], None] | None = None,
 ) -> np.ndarray:
     """Run ARS from ``theta0``; ``rollouts``: (episode set, episodes per iteration) pairs, the batch.
+
+    An episode set has ``returns(thetas, seeds)`` (K, M); one with a ``reference`` controller
+    (:class:`LinearPolicyRollout`) adds that controller's row with ``reference=True``, else θ = 0 is the reference.
 
     Iteration i uses seeds ``seed_start + i * M_s + [0, M_s)`` of each set (fresh episodes every iteration).
     Writes ``ars_log.csv`` (per iteration: mean return of θ and of the LQR on that batch, their J ratio, the
@@ -208,11 +277,14 @@ def train_ars(
             rng = np.random.default_rng([cfg.seed, i])
             deltas = rng.standard_normal((cfg.n_directions, *theta.shape))
             plus, minus = theta[None] + cfg.noise * deltas, theta[None] - cfg.noise * deltas
-            thetas = np.concatenate([plus, minus, theta[None], np.zeros_like(theta)[None]])
+            thetas = np.concatenate([plus, minus, theta[None]])
             per_set = []
             for rollout, m in rollouts:
                 seeds = [seed_start + i * m + j for j in range(m)]
-                per_set.append(rollout.returns(thetas, seeds))
+                if getattr(rollout, "reference", None) is not None:  # it runs its reference controller itself
+                    per_set.append(rollout.returns(thetas, seeds, reference=True))
+                else:  # θ = 0 is the reference
+                    per_set.append(rollout.returns(np.concatenate([thetas, np.zeros_like(theta)[None]]), seeds))
             r = np.concatenate(per_set, axis=1).mean(axis=1)  # mean return per policy over the pooled batch
             n = cfg.n_directions
             r_plus, r_minus = r[:n], r[n : 2 * n]
@@ -267,10 +339,106 @@ def save_run(model: Any, theta: np.ndarray, template_dir: Path, out_dir: Path, e
     tmp.replace(out_dir / "best_model.zip")
     shutil.copyfile(Path(template_dir) / "best_vecnormalize.pkl", out_dir / "best_vecnormalize.pkl")
     header = (
-        "# The linear residual's weights (action_net) were set by Augmented Random Search\n"
+        "# The linear policy's weights (action_net) were set by Augmented Random Search\n"
         "# (towfish_agents.training.ars, settings in ars.json), not by PPO; the keys below are the template run's\n"
-        f"# ({Path(template_dir).name}): its observation statistics, residual and env, which the replay uses.\n"
+        f"# ({Path(template_dir).name}): the observation statistics, residual (if any) and env the replay uses.\n"
     )
     text = (Path(template_dir) / "config.yaml").read_text()
     (out_dir / "config.yaml").write_text(text if text.startswith(header) else header + text)
     (out_dir / "ars.json").write_text(json.dumps(extra, indent=1, default=str) + "\n")
+
+
+def random_action_stats(
+    env_id: str,
+    env_kwargs: dict[str, Any],
+    seeds: Sequence[int],
+    reset_options: dict[str, Any] | None = None,
+    action_seed: int = 0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Observation mean and variance (float64) over episodes of uniformly random actions.
+
+    Episode m is reset with ``seeds[m]`` and driven by actions ~ U(−1, 1) drawn each step from
+    ``default_rng(action_seed)``; every observation of a running episode counts (the reset one too), so the
+    statistics cover every channel an actuator excites (the applied fin angle, the mass) without a controller.
+    """
+    import gymnasium as gym
+
+    import towfish_env  # noqa: F401  (registers the envs)
+
+    if env_id not in _ENV_CONTROLLER:
+        raise ValueError(f"env_id must be one of {sorted(_ENV_CONTROLLER)}, got {env_id!r}")
+    n = len(seeds)
+    if n < 1:
+        raise ValueError("seeds must name at least one episode")
+    env = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **env_kwargs)
+    try:
+        rng = np.random.default_rng(action_seed)
+        obs, _ = env.reset(seed=[int(s) for s in seeds], options=reset_options or None)
+        alive = np.ones(n, dtype=bool)
+        seen = []
+        for _ in range(env.max_episode_steps):
+            seen.append(np.asarray(obs, dtype=np.float64)[alive])
+            action = rng.uniform(-1.0, 1.0, (n, *env.single_action_space.shape)).astype(np.float32)
+            obs, _, terminated, truncated, _ = env.step(action)
+            alive &= ~(terminated | truncated)
+            if not alive.any():
+                break
+    finally:
+        env.close()
+    data = np.concatenate(seen)
+    return data.mean(axis=0), data.var(axis=0)
+
+
+def write_template(
+    out_dir: Path,
+    env_id: str,
+    env_kwargs: dict[str, Any],
+    obs_mean: np.ndarray,
+    obs_var: np.ndarray,
+    clip_obs: float = 10.0,
+    residual: dict[str, Any] | None = None,
+    header: str = "",
+) -> Path:
+    """A PPO run folder with a linear actor (``net_arch: {pi: []}``, θ = 0) and the given fixed observation
+    statistics: best_model.zip, best_vecnormalize.pkl and config.yaml (``header`` as its leading comment), the
+    template :func:`read_template` and :func:`save_run` take. ``residual``: the config's residual section
+    (None: a plain linear policy)."""
+    import gymnasium as gym
+    import torch
+    import yaml
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    import towfish_env  # noqa: F401  (registers the envs)
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    venv = VecNormalize(DummyVecEnv([lambda: gym.make(env_id, **env_kwargs)]), norm_reward=False, clip_obs=clip_obs)
+    try:
+        mean, var = np.asarray(obs_mean, dtype=np.float64), np.asarray(obs_var, dtype=np.float64)
+        shape = venv.observation_space.shape
+        if mean.shape != shape or var.shape != shape or np.any(var < 0) or not np.all(np.isfinite([mean, var])):
+            raise ValueError(f"obs_mean and obs_var must be finite arrays of shape {shape} (var >= 0)")
+        venv.obs_rms.mean, venv.obs_rms.var = mean, var
+        policy_kwargs = {"net_arch": {"pi": [], "vf": [8]}}
+        model = PPO("MlpPolicy", venv, policy_kwargs=policy_kwargs, device="cpu", n_steps=64, seed=0)
+        with torch.no_grad():
+            model.policy.action_net.weight.zero_()
+            model.policy.action_net.bias.zero_()
+        model.save(out_dir / "best_model.zip")
+        venv.save(out_dir / "best_vecnormalize.pkl")
+    finally:
+        venv.close()
+    config: dict[str, Any] = {
+        "algo": "ppo",
+        "policy": "MlpPolicy",
+        "normalize": {"norm_obs": True, "norm_reward": False, "clip_obs": float(clip_obs)},
+        "policy_kwargs": policy_kwargs,
+        "residual": residual,
+    }
+    if env_id == "TowFish-v0":
+        config["env"] = dict(env_kwargs)
+    else:
+        config.update(env_id=env_id, env_kwargs=dict(env_kwargs))
+    (out_dir / "config.yaml").write_text(header + yaml.safe_dump(config, sort_keys=False))
+    return out_dir

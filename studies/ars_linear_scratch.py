@@ -1,0 +1,152 @@
+"""Pure RL from scratch: ARS on a plain linear policy a = clip(θ [obs_n; 1], -1, 1) on TowFish-v0, from θ = 0.
+
+No controller is inside the policy and none is imitated: θ starts at zero action and Augmented Random Search
+(:mod:`towfish_agents.training.ars`) climbs the undiscounted return (−J) with common random numbers. The LQR
+(``lqr:both:lowgain``, the suite's default) runs beside θ on every batch only to log J(θ) / J(LQR).
+
+    nice python -u studies/ars_linear_scratch.py --speed 3 --out runs/ars_linear_search
+
+Episodes are the PPO config's (``--config``, default ``configs/ppo_search_tuned.yaml`` at 3 m/s and
+``configs/ppo_sampling_tuned.yaml`` at 0.5 m/s: its ``env:`` section, random initial pitch U(±15°) and kicks
+0.1/s N(0, 10 deg/s)); every iteration runs ``--episodes`` of them and as many from rest (``initial_pitch_deg``
+0, the same kicks), fresh seeds from 100 000 (disjoint from PPO's training seeds < 10 000, its validation
+stream at 10 000 and suite_v1's >= 20 000). Observation statistics: the mean and variance over 32 episodes of
+uniformly random actions (seeds 300 000–300 031, action generator seed 0;
+:func:`towfish_agents.training.ars.random_action_stats`), fixed for the whole run and written into
+``<out>/template``. After every iteration θ is saved as the run's best_model.zip (``towfish evaluate
+--policy <out>`` loads it).
+
+    python -u studies/ars_linear_scratch.py --speed 3 --out runs/ars_linear_search --select 10 --select-episodes 60
+
+then runs every 10th checkpoint (and the last) and the LQR on ``--select-episodes`` episodes of each set from
+seed 200 000 (paired), writes ``selection.csv`` (mean J ratio to the LQR per checkpoint) and saves the checkpoint
+of the lowest ratio as best_model.zip.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from towfish_agents.training.ars import (
+    ARSConfig,
+    LinearPolicyRollout,
+    random_action_stats,
+    read_template,
+    save_run,
+    train_ars,
+    write_template,
+)
+
+SEED_START = 100_000
+SELECTION_SEED = 200_000  # model selection's episodes: disjoint from training (100 000 + episodes per iteration)
+STATS_SEED, STATS_EPISODES = 300_000, 32
+CONFIGS = {0.5: "configs/ppo_sampling_tuned.yaml", 3.0: "configs/ppo_search_tuned.yaml"}
+SETS = {
+    "config": {},  # the PPO config's episodes: initial pitch U(±initial_pitch_deg), kicks
+    "rest": {"initial_pitch_deg": 0.0},  # the same kicks from rest
+}
+"""Episode set -> reset options."""
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--speed", type=float, required=True, choices=sorted(CONFIGS))
+    p.add_argument("--config", help="the PPO config whose env: section sets the episodes (default: by speed)")
+    p.add_argument("--out", required=True)
+    p.add_argument("--episodes", type=int, default=8, help="episodes per set per iteration")
+    p.add_argument("--directions", type=int, default=16)
+    p.add_argument("--top", type=int, default=8)
+    p.add_argument("--step", type=float, default=0.02)
+    p.add_argument("--noise", type=float, default=0.03)
+    p.add_argument("--iterations", type=int, default=400)
+    p.add_argument("--max-wall-s", type=float, default=1800.0)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--select", type=int, default=0, help="model selection on every N-th checkpoint (0: train)")
+    p.add_argument("--select-episodes", type=int, default=60)
+    args = p.parse_args(argv)
+
+    import torch
+
+    torch.set_num_threads(1)
+    from towfish_agents.common.config import read_yaml
+
+    config_path = Path(args.config or CONFIGS[args.speed])
+    env_kwargs = dict(read_yaml(config_path)["env"])
+    if float(env_kwargs["speed"]) != args.speed:
+        raise ValueError(f"{config_path}: env.speed is {env_kwargs['speed']}, not --speed {args.speed}")
+    out = Path(args.out)
+    template = out / "template"
+    if not (template / "best_model.zip").is_file():
+        mean, var = random_action_stats(
+            "TowFish-v0", env_kwargs, [STATS_SEED + i for i in range(STATS_EPISODES)], action_seed=0
+        )
+        header = (
+            "# A plain linear policy (no controller in it) trained from θ = 0 by ARS (studies/ars_linear_scratch.py);\n"
+            f"# observation statistics of {STATS_EPISODES} random-action episodes (seeds {STATS_SEED}+), "
+            f"episodes of {config_path}.\n"
+        )
+        write_template(template, "TowFish-v0", env_kwargs, mean, var, header=header)
+    model, mean, std, clip = read_template(template)
+    rollouts = [
+        (LinearPolicyRollout(env_kwargs, mean, std, clip, reset_options=options), args.episodes)
+        for options in SETS.values()
+    ]
+    n_act, n_obs = model.policy.action_net.weight.shape
+    cfg = ARSConfig(
+        n_directions=args.directions,
+        top_b=args.top,
+        step_size=args.step,
+        noise=args.noise,
+        iterations=args.iterations,
+        seed=args.seed,
+        max_wall_s=args.max_wall_s,
+    )
+    extra = {
+        "config": str(config_path),
+        "env_kwargs": env_kwargs,
+        "sets": SETS,
+        "seed_start": SEED_START,
+        "stats": {"seed": STATS_SEED, "episodes": STATS_EPISODES, "action_seed": 0},
+        **vars(args),
+    }
+    if args.select:
+        select(rollouts, model, template, out, args.select, args.select_episodes, extra)
+        return 0
+
+    def on_iteration(i: int, theta: np.ndarray) -> None:
+        save_run(model, theta, template, out, {**extra, "iteration": i})
+
+    train_ars(rollouts, np.zeros((n_act, n_obs + 1)), cfg, SEED_START, out, on_iteration)
+    return 0
+
+
+def select(rollouts, model, template: Path, out: Path, every: int, episodes: int, extra: dict) -> None:
+    """Paired model selection of the checkpoints on held-out episodes; the best is saved as best_model.zip."""
+    iters = sorted(int(p.stem.split("_")[1]) for p in (out / "checkpoints").glob("theta_*.npy"))
+    chosen = sorted({i for i in iters if (i + 1) % every == 0} | {iters[-1]})
+    thetas = np.stack([np.load(out / "checkpoints" / f"theta_{i}.npy") for i in chosen])
+    thetas = thetas.astype(np.float32).astype(np.float64)  # as the saved run (float32 weights) replays them
+    seeds = [SELECTION_SEED + j for j in range(episodes)]
+    # rows: the checkpoints, then the LQR; columns: every set's episodes
+    j = np.concatenate([-rollout.returns(thetas, seeds, reference=True) for rollout, _ in rollouts], axis=1)
+    ratio = j.mean(axis=1) / j[-1].mean()
+    with open(out / "selection.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["iteration", "mean_j", "j_ratio_to_lqr"])
+        w.writerow(["lqr", j[-1].mean(), 1.0])
+        for i, jm, r in zip(chosen, j[:-1].mean(axis=1), ratio[:-1], strict=True):
+            w.writerow([i, jm, r])
+            print(f"iteration {i}: J {jm:.4f}, ratio to the LQR {r:.5f}", flush=True)
+    best = int(np.argmin(ratio[:-1]))
+    print(json.dumps({"selected": chosen[best], "ratio": float(ratio[best])}), flush=True)
+    save_run(model, thetas[best], template, out, {**extra, "iteration": chosen[best], "selection_ratio": ratio[best]})
+
+
+if __name__ == "__main__":
+    sys.exit(main())
