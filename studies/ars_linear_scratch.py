@@ -10,11 +10,16 @@ Episodes are the PPO config's (``--config``, default ``configs/ppo_search_tuned.
 ``configs/ppo_sampling_tuned.yaml`` at 0.5 m/s: its ``env:`` section, random initial pitch U(±15°) and kicks
 0.1/s N(0, 10 deg/s)); every iteration runs ``--episodes`` of them and as many from rest (``initial_pitch_deg``
 0, the same kicks), fresh seeds from 100 000 (disjoint from PPO's training seeds < 10 000, its validation
-stream at 10 000 and suite_v1's >= 20 000). Observation statistics: the mean and variance over 32 episodes of
-uniformly random actions (seeds 300 000–300 031, action generator seed 0;
-:func:`towfish_agents.training.ars.random_action_stats`), fixed for the whole run and written into
-``<out>/template``. After every iteration θ is saved as the run's best_model.zip (``towfish evaluate
---policy <out>`` loads it).
+stream at 10 000 and suite_v1's >= 20 000).
+
+* Training return: a failure is absorbing (it keeps paying its last step's reward to the end of the episode;
+  ``--no-absorbing-failure``: the env's return). From θ = 0 the env's return rewards crashing early: the failure
+  penalty (1000) is less than the ~11 000 zero action pays from 15° at 3 m/s.
+* ARS climbs ``--objective`` (default ``log_cost``: minus the batch mean of log J per episode).
+* Observation statistics: the mean and variance over 32 episodes of uniformly random actions (seeds
+  300 000–300 031, action generator seed 0; :func:`towfish_agents.training.ars.random_action_stats`), fixed for
+  the whole run and written into ``<out>/template``.
+* After every iteration θ is saved as the run's best_model.zip (``towfish evaluate --policy <out>`` loads it).
 
     python -u studies/ars_linear_scratch.py --speed 3 --out runs/ars_linear_search --select 10 --select-episodes 60
 
@@ -67,6 +72,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--iterations", type=int, default=400)
     p.add_argument("--max-wall-s", type=float, default=1800.0)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--objective", choices=["return", "log_cost"], default="log_cost", help="ARSConfig.objective")
+    p.add_argument(
+        "--absorbing-failure",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="train on returns where a failure keeps paying its last step's reward to the end (LinearPolicyRollout)",
+    )
     p.add_argument("--select", type=int, default=0, help="model selection on every N-th checkpoint (0: train)")
     p.add_argument("--select-episodes", type=int, default=60)
     args = p.parse_args(argv)
@@ -94,7 +106,12 @@ def main(argv: list[str] | None = None) -> int:
         write_template(template, "TowFish-v0", env_kwargs, mean, var, header=header)
     model, mean, std, clip = read_template(template)
     rollouts = [
-        (LinearPolicyRollout(env_kwargs, mean, std, clip, reset_options=options), args.episodes)
+        (
+            LinearPolicyRollout(
+                env_kwargs, mean, std, clip, reset_options=options, absorbing_failure=args.absorbing_failure
+            ),
+            args.episodes,
+        )
         for options in SETS.values()
     ]
     n_act, n_obs = model.policy.action_net.weight.shape
@@ -106,6 +123,7 @@ def main(argv: list[str] | None = None) -> int:
         iterations=args.iterations,
         seed=args.seed,
         max_wall_s=args.max_wall_s,
+        objective=args.objective,
     )
     extra = {
         "config": str(config_path),
@@ -133,6 +151,8 @@ def select(rollouts, model, template: Path, out: Path, every: int, episodes: int
     thetas = np.stack([np.load(out / "checkpoints" / f"theta_{i}.npy") for i in chosen])
     thetas = thetas.astype(np.float32).astype(np.float64)  # as the saved run (float32 weights) replays them
     seeds = [SELECTION_SEED + j for j in range(episodes)]
+    for rollout, _ in rollouts:
+        rollout.absorbing_failure = False  # selection on the env's own J, the evaluated metric
     # rows: the checkpoints, then the LQR; columns: every set's episodes
     j = np.concatenate([-rollout.returns(thetas, seeds, reference=True) for rollout, _ in rollouts], axis=1)
     ratio = j.mean(axis=1) / j[-1].mean()

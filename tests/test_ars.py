@@ -241,3 +241,67 @@ def test_linear_policy_from_scratch_replays_its_training_return(tmp_path):
     assert _episode_return(load_trained(tmp_path / "zero"), seed) == zero
     assert len({r[0, 1], zero, r[2, 1]}) == 3  # three different policies
     rollout.close()
+
+
+class _Cost:
+    """Returns −J with J = (1 + ‖θ − θ*‖²) · c_seed, c_seed a per-seed factor in [1, 1000] every policy shares."""
+
+    def __init__(self, target):
+        self.target = target
+
+    def returns(self, thetas, seeds):
+        factor = np.array([10.0 ** np.random.default_rng(s).uniform(0.0, 3.0) for s in seeds])
+        return -(1.0 + np.sum((thetas - self.target) ** 2, axis=(1, 2)))[:, None] * factor[None, :]
+
+
+def test_train_ars_log_cost_objective(tmp_path):
+    """objective "log_cost" climbs −mean log J (each episode's relative change alike) and converges where a
+    few episodes' J are 1000× the others; the log still reports the mean return; a bad name is refused."""
+    import csv
+
+    from towfish_agents.training.ars import ARSConfig, train_ars
+
+    target = np.random.default_rng(6).standard_normal((2, 3))
+    cfg = ARSConfig(n_directions=6, top_b=3, step_size=0.05, noise=0.05, iterations=150, objective="log_cost")
+    theta = train_ars([(_Cost(target), 4)], np.zeros((2, 3)), cfg, 0, tmp_path)
+    assert np.linalg.norm(theta - target) < 0.1 * np.linalg.norm(target)
+    row = list(csv.DictReader(open(tmp_path / "ars_log.csv")))[-1]
+    factor = [10.0 ** np.random.default_rng(149 * 4 + j).uniform(0.0, 3.0) for j in range(4)]
+    j_lqr = np.mean(factor) * (1.0 + np.sum(target**2))  # θ = 0 on the last batch's seeds: the raw mean
+    np.testing.assert_allclose(-float(row["return_lqr"]), j_lqr, rtol=1e-6)
+    with pytest.raises(ValueError, match="objective"):
+        train_ars([(_Cost(target), 4)], np.zeros((2, 3)), ARSConfig(objective="mean"), 0, tmp_path / "bad")
+
+
+@pytest.mark.slow  # the LQR design and the numba warm-up
+def test_absorbing_failure_charges_the_steps_a_failure_skipped():
+    """With absorbing_failure a failed episode's return is the env's return plus (steps not run) × the reward of
+    its last step before the failure, both taken from a single env; an episode that does not fail is unchanged."""
+    import gymnasium as gym
+
+    import towfish_env  # noqa: F401
+    from towfish_agents.training.ars import LinearPolicyRollout
+
+    mean, std = np.zeros(9), np.ones(9)
+    theta = np.zeros((2, 10))
+    theta[0, -1] = -1.0  # full nose-up fin, all the time: the pitch fails within seconds
+    seeds = [100_000]
+    plain = LinearPolicyRollout(V0_KWARGS, mean, std, 10.0)
+    absorbing = LinearPolicyRollout(V0_KWARGS, mean, std, 10.0, absorbing_failure=True)
+    r_plain = plain.returns(np.stack([theta, np.zeros_like(theta)]), seeds)
+    r_abs = absorbing.returns(np.stack([theta, np.zeros_like(theta)]), seeds)
+
+    env = gym.make("TowFish-v0", **V0_KWARGS)
+    env.reset(seed=seeds[0])
+    rewards, terminated, truncated = [], False, False
+    while not (terminated or truncated):
+        _, reward, terminated, truncated, _ = env.step(np.array([-1.0, 0.0], dtype=np.float32))
+        rewards.append(reward)
+    env.close()
+    assert terminated and len(rewards) < 300
+    assert r_plain[0, 0] == sum(rewards)
+    np.testing.assert_allclose(r_abs[0, 0], sum(rewards) + (600 - len(rewards)) * rewards[-2], rtol=1e-12)
+    assert r_abs[0, 0] < r_plain[0, 0] - 1000.0
+    assert r_abs[1, 0] == r_plain[1, 0]  # zero action survives this episode: nothing added
+    plain.close()
+    absorbing.close()

@@ -99,6 +99,11 @@ class LinearPolicyRollout:
         ``"lqr3d"`` on TowFish3D-v0; :func:`towfish_agents.common.residual.base_controller`), with ``variant``.
     :param scale: the residual's authority (``residual.scale``; unused without a base).
     :param reset_options: ``env.reset(options=...)`` of every episode.
+    :param absorbing_failure: a terminated episode (a physical failure) keeps paying the reward of its last step
+        before the failure for every step it did not run, as if the failure state were absorbing. Without it a
+        policy can cut an expensive episode short: the failure penalty (1000) is less than what a poor but
+        surviving policy pays over 600 steps (zero action from 15° at 3 m/s: J ≈ 11 000), and ARS from zero
+        then learns to crash within a second. A training objective only; evaluation reports the env's J.
 
     ``reference`` is the controller the log compares θ with: the base (θ = 0) for a residual, else the env's
     default LQR (``lqr`` or ``lqr3d``, as ``towfish evaluate --policy lqr`` builds it).
@@ -115,6 +120,7 @@ class LinearPolicyRollout:
         variant: str | None = None,
         scale: float = 1.0,
         reset_options: dict[str, Any] | None = None,
+        absorbing_failure: bool = False,
     ) -> None:
         from towfish_agents.common.residual import base_controller
 
@@ -123,6 +129,7 @@ class LinearPolicyRollout:
         self.env_id = env_id
         self.env_kwargs = dict(env_kwargs)
         self.reset_options = dict(reset_options or {})
+        self.absorbing_failure = bool(absorbing_failure)
         self.mean = np.asarray(obs_mean, dtype=np.float64)
         self.std = np.asarray(obs_std, dtype=np.float64)
         self.clip = float(clip_obs)
@@ -187,8 +194,10 @@ class LinearPolicyRollout:
         obs, _ = env.reset(seed=[int(s) for _ in range(rows // m) for s in seeds], options=self.reset_options or None)
         total = np.zeros(rows)
         alive = np.ones(rows, dtype=bool)
+        last = np.zeros(rows)  # the reward of the last step (absorbing_failure)
         action = np.zeros((rows, *env.single_action_space.shape), dtype=np.float32)
-        for _ in range(env.max_episode_steps if max_steps is None else max_steps):
+        n_steps = env.max_episode_steps if max_steps is None else max_steps
+        for t in range(n_steps):
             net = self.network_action(thetas, obs[: k * m].reshape(k, m, -1)).reshape(k * m, -1)
             if self.base is not None:
                 base = self.base_action(obs)  # every row: the reference rows' action is the base's (θ = 0)
@@ -200,6 +209,10 @@ class LinearPolicyRollout:
                     action[k * m :] = self.controller_action(self.reference, obs[k * m :])
             obs, reward, terminated, truncated, _ = env.step(action)
             total += np.where(alive, reward, 0.0)
+            if self.absorbing_failure:
+                failed = alive & terminated
+                total[failed] += (n_steps - t - 1) * last[failed]
+                last = np.where(alive, reward, last)
             alive &= ~(terminated | truncated)
             if not alive.any():
                 break
@@ -236,6 +249,10 @@ class ARSConfig:
     iterations: int = 100
     seed: int = 0
     max_wall_s: float | None = None
+    objective: str = "return"
+    """What ARS climbs: ``"return"`` (the mean episode return −J, the paper's) or ``"log_cost"`` (minus the mean
+    over the batch of log J per episode: every episode's relative change counts alike, so one failing
+    episode's J of thousands does not drown the others; the log still reports the mean J)."""
 
 
 def train_ars(
@@ -256,6 +273,8 @@ def train_ars(
     ± returns' spread, wall time) and ``theta.npy`` + ``checkpoints/theta_<i>.npy`` after every iteration;
     resumes from the newest checkpoint in ``out_dir``. ``on_iteration(i, θ)`` runs after each save.
     """
+    if cfg.objective not in ("return", "log_cost"):
+        raise ValueError(f"objective must be 'return' or 'log_cost', got {cfg.objective!r}")
     out_dir = Path(out_dir)
     ckpt = out_dir / "checkpoints"
     ckpt.mkdir(parents=True, exist_ok=True)
@@ -285,9 +304,12 @@ def train_ars(
                     per_set.append(rollout.returns(thetas, seeds, reference=True))
                 else:  # θ = 0 is the reference
                     per_set.append(rollout.returns(np.concatenate([thetas, np.zeros_like(theta)[None]]), seeds))
-            r = np.concatenate(per_set, axis=1).mean(axis=1)  # mean return per policy over the pooled batch
+            pooled = np.concatenate(per_set, axis=1)
+            r = pooled.mean(axis=1)  # mean return per policy over the pooled batch
+            if cfg.objective == "log_cost":
+                pooled = -np.log(np.maximum(-pooled, 1e-12))
             n = cfg.n_directions
-            r_plus, r_minus = r[:n], r[n : 2 * n]
+            r_plus, r_minus = pooled[:n].mean(axis=1), pooled[n : 2 * n].mean(axis=1)
             theta = ars_update(theta, deltas, r_plus, r_minus, cfg.step_size, cfg.top_b)
             np.save(ckpt / f"theta_{i}.npy", theta)
             np.save(out_dir / "theta.npy", theta)
@@ -296,7 +318,7 @@ def train_ars(
                 "return_theta": r[2 * n],
                 "return_lqr": r[2 * n + 1],
                 "j_ratio": r[2 * n] / r[2 * n + 1],
-                "r_spread": float(np.std(r_plus - r_minus)),
+                "r_spread": float(np.std(r_plus - r_minus)),  # of the objective
                 "theta_norm": float(np.linalg.norm(theta)),
                 "wall_s": time.monotonic() - t0,
             }
