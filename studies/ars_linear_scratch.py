@@ -1,4 +1,4 @@
-"""Pure RL from scratch: ARS on a plain linear policy a = clip(θ [obs_n; 1], -1, 1) on TowFish-v0, from θ = 0.
+"""Pure RL from scratch: ARS on a plain linear policy a = clip(W obs_n, -1, 1) on TowFish-v0, from W = 0.
 
 No controller is inside the policy and none is imitated: θ starts at zero action and Augmented Random Search
 (:mod:`towfish_agents.training.ars`) climbs the undiscounted return (−J) with common random numbers. The LQR
@@ -15,10 +15,13 @@ stream at 10 000 and suite_v1's >= 20 000).
 * Training return: a failure is absorbing (it keeps paying its last step's reward to the end of the episode;
   ``--no-absorbing-failure``: the env's return). From θ = 0 the env's return rewards crashing early: the failure
   penalty (1000) is less than the ~11 000 zero action pays from 15° at 3 m/s.
+* The policy has no bias and ignores the speed entry (constant at one speed): a = clip(W obs_n, -1, 1), zero at
+  trim; W (2 × 8 entries) starts at 0.
 * ARS climbs ``--objective`` (default ``log_cost``: minus the batch mean of log J per episode).
-* Observation statistics: the mean and variance over 32 episodes of uniformly random actions (seeds
-  300 000–300 031, action generator seed 0; :func:`towfish_agents.training.ars.random_action_stats`), fixed for
-  the whole run and written into ``<out>/template``.
+* Observation statistics: μ = 0 and σ² the mean square over 32 episodes of uniformly random actions (seeds
+  300 000–300 031, action generator seed 0; :func:`towfish_agents.training.ars.random_action_stats` with
+  ``about_zero``: obs_n is 0 at trim, where the raw error is), fixed for the whole run and written into
+  ``<out>/template``.
 * After every iteration θ is saved as the run's best_model.zip (``towfish evaluate --policy <out>`` loads it).
 
     python -u studies/ars_linear_scratch.py --speed 3 --out runs/ars_linear_search --select 10 --select-episodes 60
@@ -51,6 +54,7 @@ from towfish_agents.training.ars import (
 SEED_START = 100_000
 SELECTION_SEED = 200_000  # model selection's episodes: disjoint from training (100 000 + episodes per iteration)
 STATS_SEED, STATS_EPISODES = 300_000, 32
+SPEED_OBS = 8  # TowFish-v0's observation: (V̄ − 1.75) / 1.25
 CONFIGS = {0.5: "configs/ppo_sampling_tuned.yaml", 3.0: "configs/ppo_search_tuned.yaml"}
 SETS = {
     "config": {},  # the PPO config's episodes: initial pitch U(±initial_pitch_deg), kicks
@@ -96,11 +100,11 @@ def main(argv: list[str] | None = None) -> int:
     template = out / "template"
     if not (template / "best_model.zip").is_file():
         mean, var = random_action_stats(
-            "TowFish-v0", env_kwargs, [STATS_SEED + i for i in range(STATS_EPISODES)], action_seed=0
+            "TowFish-v0", env_kwargs, [STATS_SEED + i for i in range(STATS_EPISODES)], action_seed=0, about_zero=True
         )
         header = (
             "# A plain linear policy (no controller in it) trained from θ = 0 by ARS (studies/ars_linear_scratch.py);\n"
-            f"# observation statistics of {STATS_EPISODES} random-action episodes (seeds {STATS_SEED}+), "
+            f"# observation statistics (about zero) of {STATS_EPISODES} random-action episodes (seeds {STATS_SEED}+), "
             f"episodes of {config_path}.\n"
         )
         write_template(template, "TowFish-v0", env_kwargs, mean, var, header=header)
@@ -130,7 +134,7 @@ def main(argv: list[str] | None = None) -> int:
         "env_kwargs": env_kwargs,
         "sets": SETS,
         "seed_start": SEED_START,
-        "stats": {"seed": STATS_SEED, "episodes": STATS_EPISODES, "action_seed": 0},
+        "stats": {"seed": STATS_SEED, "episodes": STATS_EPISODES, "action_seed": 0, "about_zero": True},
         **vars(args),
     }
     if args.select:
@@ -140,7 +144,10 @@ def main(argv: list[str] | None = None) -> int:
     def on_iteration(i: int, theta: np.ndarray) -> None:
         save_run(model, theta, template, out, {**extra, "iteration": i})
 
-    train_ars(rollouts, np.zeros((n_act, n_obs + 1)), cfg, SEED_START, out, on_iteration)
+    trainable = np.ones((n_act, n_obs + 1), dtype=bool)
+    trainable[:, -1] = False  # no bias: a = clip(W obs_n), zero at trim (obs is the error from trim, μ = 0)
+    trainable[:, SPEED_OBS] = False  # the speed is constant in a one-speed env: a second bias
+    train_ars(rollouts, np.zeros((n_act, n_obs + 1)), cfg, SEED_START, out, on_iteration, trainable)
     return 0
 
 

@@ -305,3 +305,19 @@ def test_absorbing_failure_charges_the_steps_a_failure_skipped():
     assert r_abs[1, 0] == r_plain[1, 0]  # zero action survives this episode: nothing added
     plain.close()
     absorbing.close()
+
+
+def test_train_ars_trainable_mask_freezes_entries(tmp_path):
+    """Entries outside ``trainable`` keep their θ0 values; the others converge to the optimum; a wrong shape is
+    refused."""
+    from towfish_agents.training.ars import ARSConfig, train_ars
+
+    target = np.random.default_rng(7).standard_normal((2, 3))
+    mask = np.array([[True, True, False], [True, False, True]])
+    theta0 = np.full((2, 3), 0.5)
+    cfg = ARSConfig(n_directions=6, top_b=3, step_size=0.05, noise=0.05, iterations=150)
+    theta = train_ars([(_Quadratic(target), 4)], theta0, cfg, 0, tmp_path, trainable=mask)
+    np.testing.assert_array_equal(theta[~mask], theta0[~mask])
+    np.testing.assert_allclose(theta[mask], target[mask], atol=0.1 * np.abs(target).max())
+    with pytest.raises(ValueError, match="trainable"):
+        train_ars([(_Quadratic(target), 4)], theta0, cfg, 0, tmp_path / "bad", trainable=np.ones((3, 2), bool))

@@ -262,6 +262,7 @@ def train_ars(
     seed_start: int,
     out_dir: Path,
     on_iteration: Callable[[int, np.ndarray], None] | None = None,
+    trainable: np.ndarray | None = None,
 ) -> np.ndarray:
     """Run ARS from ``theta0``; ``rollouts``: (episode set, episodes per iteration) pairs, the batch.
 
@@ -272,6 +273,8 @@ def train_ars(
     Writes ``ars_log.csv`` (per iteration: mean return of θ and of the LQR on that batch, their J ratio, the
     ± returns' spread, wall time) and ``theta.npy`` + ``checkpoints/theta_<i>.npy`` after every iteration;
     resumes from the newest checkpoint in ``out_dir``. ``on_iteration(i, θ)`` runs after each save.
+    ``trainable``: a boolean mask of θ's shape; the other entries keep their ``theta0`` values (their directions
+    are zeroed), e.g. a policy without bias, zero at trim.
     """
     if cfg.objective not in ("return", "log_cost"):
         raise ValueError(f"objective must be 'return' or 'log_cost', got {cfg.objective!r}")
@@ -279,6 +282,9 @@ def train_ars(
     ckpt = out_dir / "checkpoints"
     ckpt.mkdir(parents=True, exist_ok=True)
     theta = np.array(theta0, dtype=np.float64)
+    mask = np.ones(theta.shape) if trainable is None else np.asarray(trainable, dtype=bool).astype(np.float64)
+    if mask.shape != theta.shape:
+        raise ValueError(f"trainable must have theta's shape {theta.shape}, got {mask.shape}")
     start = 0
     done = sorted(int(p.stem.split("_")[1]) for p in ckpt.glob("theta_*.npy"))
     if done:
@@ -294,7 +300,7 @@ def train_ars(
             writer.writeheader()
         for i in range(start, cfg.iterations):
             rng = np.random.default_rng([cfg.seed, i])
-            deltas = rng.standard_normal((cfg.n_directions, *theta.shape))
+            deltas = rng.standard_normal((cfg.n_directions, *theta.shape)) * mask
             plus, minus = theta[None] + cfg.noise * deltas, theta[None] - cfg.noise * deltas
             thetas = np.concatenate([plus, minus, theta[None]])
             per_set = []
@@ -376,12 +382,16 @@ def random_action_stats(
     seeds: Sequence[int],
     reset_options: dict[str, Any] | None = None,
     action_seed: int = 0,
+    about_zero: bool = False,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Observation mean and variance (float64) over episodes of uniformly random actions.
 
     Episode m is reset with ``seeds[m]`` and driven by actions ~ U(−1, 1) drawn each step from
     ``default_rng(action_seed)``; every observation of a running episode counts (the reset one too), so the
     statistics cover every channel an actuator excites (the applied fin angle, the mass) without a controller.
+    ``about_zero``: mean 0 and the mean square as the variance, so the normalized observation is 0 where the raw
+    one is (the tow-fish's observation is the error from trim; random actions shift its mean away from it, e.g.
+    the surge error by their drag).
     """
     import gymnasium as gym
 
@@ -408,6 +418,8 @@ def random_action_stats(
     finally:
         env.close()
     data = np.concatenate(seen)
+    if about_zero:
+        return np.zeros(data.shape[1]), np.mean(data**2, axis=0)
     return data.mean(axis=0), data.var(axis=0)
 
 
