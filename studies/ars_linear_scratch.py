@@ -130,12 +130,12 @@ def main(argv: list[str] | None = None) -> int:
         objective=args.objective,
     )
     extra = {
+        **vars(args),
         "config": str(config_path),
         "env_kwargs": env_kwargs,
         "sets": SETS,
         "seed_start": SEED_START,
         "stats": {"seed": STATS_SEED, "episodes": STATS_EPISODES, "action_seed": 0, "about_zero": True},
-        **vars(args),
     }
     if args.select:
         select(rollouts, model, template, out, args.select, args.select_episodes, extra)

@@ -321,3 +321,43 @@ def test_train_ars_trainable_mask_freezes_entries(tmp_path):
     np.testing.assert_allclose(theta[mask], target[mask], atol=0.1 * np.abs(target).max())
     with pytest.raises(ValueError, match="trainable"):
         train_ars([(_Quadratic(target), 4)], theta0, cfg, 0, tmp_path / "bad", trainable=np.ones((3, 2), bool))
+
+
+@pytest.mark.parametrize(("name", "speed", "folder"), [("ars_linear_search", 3.0, "3ms")])
+def test_shipped_linear_agent_replays_its_suite_episodes(name, speed, folder):
+    """The shipped from-scratch agent is a plain linear policy (no controller in it, zero at trim) and replays
+    the J that docs/results/pure_ars/<folder>/episodes.csv recorded for suite_v1's first goal episodes."""
+    import csv
+    from pathlib import Path
+
+    import gymnasium as gym
+
+    import towfish_env  # noqa: F401
+    from towfish_agents.common.trained import load_trained, pretrained_dir
+    from towfish_agents.evaluation.scenarios import load_suite
+
+    agent = load_trained(pretrained_dir() / name)
+    assert agent.base is None and agent.env_id == "TowFish-v0"
+    assert agent.model.policy.mlp_extractor.policy_net.__len__() == 0  # linear: action_net on obs_n
+    trim = np.zeros(9, dtype=np.float32)
+    trim[8] = (speed - 1.75) / 1.25
+    np.testing.assert_array_equal(agent.predict(trim)[0], np.zeros(2, dtype=np.float32))
+    results = Path(__file__).resolve().parents[1] / "docs" / "results" / "pure_ars" / folder / "episodes.csv"
+    recorded = {
+        (r["scenario"], int(r["seed"])): float(r["J"])
+        for r in csv.DictReader(results.open())
+        if r["policy"] == f"pretrained:{name}"
+    }
+    for template in load_suite("suite_v1").templates:
+        if template["id"] not in ("kicks", "pitch15_kicks"):
+            continue
+        seed = template["seed_start"]
+        env = gym.make("TowFish-v0", speed=speed, actuators="both", **template["env_kwargs"])
+        obs, _ = env.reset(seed=seed, options=template["reset_options"])
+        total, done = 0.0, False
+        while not done:
+            obs, reward, terminated, truncated, _ = env.step(agent.predict(obs)[0])
+            total += reward
+            done = terminated or truncated
+        env.close()
+        np.testing.assert_allclose(-total, recorded[(template["id"], seed)], rtol=1e-5)
