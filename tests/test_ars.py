@@ -323,7 +323,9 @@ def test_train_ars_trainable_mask_freezes_entries(tmp_path):
         train_ars([(_Quadratic(target), 4)], theta0, cfg, 0, tmp_path / "bad", trainable=np.ones((3, 2), bool))
 
 
-@pytest.mark.parametrize(("name", "speed", "folder"), [("ars_linear_search", 3.0, "3ms")])
+@pytest.mark.parametrize(
+    ("name", "speed", "folder"), [("ars_linear_search", 3.0, "3ms"), ("ars_linear_sampling", 0.5, "0.5ms")]
+)
 def test_shipped_linear_agent_replays_its_suite_episodes(name, speed, folder):
     """The shipped from-scratch agent is a plain linear policy (no controller in it, zero at trim) and replays
     the J that docs/results/pure_ars/<folder>/episodes.csv recorded for suite_v1's first goal episodes."""
