@@ -55,6 +55,7 @@ __all__ = [
     "random_action_stats",
     "read_template",
     "save_run",
+    "template_config",
     "train_ars",
     "write_template",
 ]
@@ -463,16 +464,29 @@ def write_template(
         venv.save(out_dir / "best_vecnormalize.pkl")
     finally:
         venv.close()
-    config: dict[str, Any] = {
+    config = template_config(env_id, env_kwargs, clip_obs, residual)
+    (out_dir / "config.yaml").write_text(header + yaml.safe_dump(config))
+    return out_dir
+
+
+def template_config(
+    env_id: str, env_kwargs: dict[str, Any], clip_obs: float = 10.0, residual: dict[str, Any] | None = None
+) -> dict[str, Any]:
+    """The resolved training config (:func:`towfish_agents.common.config.parse_config`) of a linear-actor template
+    run: PPO with ``net_arch: {pi: [], vf: [8]}``, frozen observation normalization and the env. Its training keys
+    (``n_timesteps: 1`` and SB3's defaults) were never run: ARS sets the actor's weights."""
+    from towfish_agents.common.config import parse_config
+
+    raw: dict[str, Any] = {
         "algo": "ppo",
+        "n_timesteps": 1,
         "policy": "MlpPolicy",
         "normalize": {"norm_obs": True, "norm_reward": False, "clip_obs": float(clip_obs)},
-        "policy_kwargs": policy_kwargs,
+        "policy_kwargs": {"net_arch": {"pi": [], "vf": [8]}},
         "residual": residual,
     }
     if env_id == "TowFish-v0":
-        config["env"] = dict(env_kwargs)
+        raw["env"] = dict(env_kwargs)
     else:
-        config.update(env_id=env_id, env_kwargs=dict(env_kwargs))
-    (out_dir / "config.yaml").write_text(header + yaml.safe_dump(config, sort_keys=False))
-    return out_dir
+        raw.update(env_id=env_id, env_kwargs=dict(env_kwargs))
+    return parse_config(raw, "ARS template").to_yaml_dict()
