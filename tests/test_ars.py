@@ -173,3 +173,193 @@ def test_train_ars_logs_checkpoints_and_resumes(tmp_path):
     np.testing.assert_array_equal(np.load(tmp_path / "theta.npy"), theta)
     assert np.linalg.norm(theta - target) < 0.1 * np.linalg.norm(target)
     assert float(rows[-1]["return_theta"]) > float(rows[-1]["return_lqr"])  # θ beats θ = 0 on the same seeds
+
+
+V0_KWARGS = {
+    "speed": 3.0,
+    "actuators": "both",
+    "initial_pitch_deg": 15.0,
+    "fin_max_deg": 25.0,
+    "fin_rate_deg_s": 60.0,
+    "force_max": 200.0,
+    "kick_rate": 0.5,
+    "kick_std_deg_s": 10.0,
+}
+
+
+def _episode_return(policy, seed, kwargs=V0_KWARGS):
+    """Undiscounted return of ``policy`` (SB3 predict on raw obs) on gym.make("TowFish-v0") reset with ``seed``."""
+    import gymnasium as gym
+
+    import towfish_env  # noqa: F401
+
+    env = gym.make("TowFish-v0", **kwargs)
+    obs, _ = env.reset(seed=seed)
+    total, done = 0.0, False
+    while not done:
+        obs, reward, terminated, truncated, _ = env.step(policy.predict(obs)[0])
+        total += reward
+        done = terminated or truncated
+    env.close()
+    return total
+
+
+@pytest.mark.slow  # the LQR design and the numba warm-up
+def test_linear_policy_from_scratch_replays_its_training_return(tmp_path):
+    """A plain linear policy on TowFish-v0 (no controller in it): the saved run's replay through load_trained
+    on a single env returns exactly what the batched training rollout returned for θ on that seed, and the
+    rollout's reference row is the default LQR's return on the same episode."""
+    from towfish_agents.common.residual import base_controller
+    from towfish_agents.common.trained import load_trained
+    from towfish_agents.training.ars import LinearPolicyRollout, random_action_stats, read_template, write_template
+
+    seeds = [300_000 + i for i in range(4)]
+    mean, var = random_action_stats("TowFish-v0", V0_KWARGS, seeds)
+    again = random_action_stats("TowFish-v0", V0_KWARGS, seeds)
+    np.testing.assert_array_equal(mean, again[0])  # reproducible
+    assert np.all(var[:8] > 0)  # every channel the actuators move varies (the speed, fixed here, does not)
+    template = write_template(tmp_path / "template", "TowFish-v0", V0_KWARGS, mean, var)
+    model, mean_t, std_t, clip = read_template(template)
+    np.testing.assert_array_equal(mean_t, mean)
+    rollout = LinearPolicyRollout(V0_KWARGS, mean_t, std_t, clip)
+    assert rollout.base is None
+    theta = (0.2 * np.random.default_rng(4).standard_normal((2, 10))).astype(np.float32).astype(np.float64)
+    theta[:, 8] = 0.0  # the speed channel is constant
+    seed = 100_003
+    r = rollout.returns(np.stack([theta, np.zeros_like(theta)]), [seed - 1, seed], reference=True)
+    assert r.shape == (3, 2)
+    zero = r[1, 1]
+
+    save_run(model, theta, template, tmp_path / "theta", {"iteration": 0})
+    agent = load_trained(tmp_path / "theta")
+    assert agent.base is None and agent.env_id == "TowFish-v0"
+    assert _episode_return(agent, seed) == r[0, 1]
+    lqr = base_controller(V0_KWARGS, "lqr", None)
+    assert lqr.name == "lqr:both:lowgain"  # the default LQR, as `towfish evaluate --policy lqr` builds it
+    assert _episode_return(lqr, seed) == r[2, 1]
+    save_run(model, np.zeros_like(theta), template, tmp_path / "zero", {})
+    assert _episode_return(load_trained(tmp_path / "zero"), seed) == zero
+    assert len({r[0, 1], zero, r[2, 1]}) == 3  # three different policies
+    rollout.close()
+
+
+class _Cost:
+    """Returns −J with J = (1 + ‖θ − θ*‖²) · c_seed, c_seed a per-seed factor in [1, 1000] every policy shares."""
+
+    def __init__(self, target):
+        self.target = target
+
+    def returns(self, thetas, seeds):
+        factor = np.array([10.0 ** np.random.default_rng(s).uniform(0.0, 3.0) for s in seeds])
+        return -(1.0 + np.sum((thetas - self.target) ** 2, axis=(1, 2)))[:, None] * factor[None, :]
+
+
+def test_train_ars_log_cost_objective(tmp_path):
+    """objective "log_cost" climbs −mean log J (each episode's relative change alike) and converges where a
+    few episodes' J are 1000× the others; the log still reports the mean return; a bad name is refused."""
+    import csv
+
+    from towfish_agents.training.ars import ARSConfig, train_ars
+
+    target = np.random.default_rng(6).standard_normal((2, 3))
+    cfg = ARSConfig(n_directions=6, top_b=3, step_size=0.05, noise=0.05, iterations=150, objective="log_cost")
+    theta = train_ars([(_Cost(target), 4)], np.zeros((2, 3)), cfg, 0, tmp_path)
+    assert np.linalg.norm(theta - target) < 0.1 * np.linalg.norm(target)
+    row = list(csv.DictReader(open(tmp_path / "ars_log.csv")))[-1]
+    factor = [10.0 ** np.random.default_rng(149 * 4 + j).uniform(0.0, 3.0) for j in range(4)]
+    j_lqr = np.mean(factor) * (1.0 + np.sum(target**2))  # θ = 0 on the last batch's seeds: the raw mean
+    np.testing.assert_allclose(-float(row["return_lqr"]), j_lqr, rtol=1e-6)
+    with pytest.raises(ValueError, match="objective"):
+        train_ars([(_Cost(target), 4)], np.zeros((2, 3)), ARSConfig(objective="mean"), 0, tmp_path / "bad")
+
+
+@pytest.mark.slow  # the LQR design and the numba warm-up
+def test_absorbing_failure_charges_the_steps_a_failure_skipped():
+    """With absorbing_failure a failed episode's return is the env's return plus (steps not run) × the reward of
+    its last step before the failure, both taken from a single env; an episode that does not fail is unchanged."""
+    import gymnasium as gym
+
+    import towfish_env  # noqa: F401
+    from towfish_agents.training.ars import LinearPolicyRollout
+
+    mean, std = np.zeros(9), np.ones(9)
+    theta = np.zeros((2, 10))
+    theta[0, -1] = -1.0  # full nose-up fin, all the time: the pitch fails within seconds
+    seeds = [100_000]
+    plain = LinearPolicyRollout(V0_KWARGS, mean, std, 10.0)
+    absorbing = LinearPolicyRollout(V0_KWARGS, mean, std, 10.0, absorbing_failure=True)
+    r_plain = plain.returns(np.stack([theta, np.zeros_like(theta)]), seeds)
+    r_abs = absorbing.returns(np.stack([theta, np.zeros_like(theta)]), seeds)
+
+    env = gym.make("TowFish-v0", **V0_KWARGS)
+    env.reset(seed=seeds[0])
+    rewards, terminated, truncated = [], False, False
+    while not (terminated or truncated):
+        _, reward, terminated, truncated, _ = env.step(np.array([-1.0, 0.0], dtype=np.float32))
+        rewards.append(reward)
+    env.close()
+    assert terminated and len(rewards) < 300
+    assert r_plain[0, 0] == sum(rewards)
+    np.testing.assert_allclose(r_abs[0, 0], sum(rewards) + (600 - len(rewards)) * rewards[-2], rtol=1e-12)
+    assert r_abs[0, 0] < r_plain[0, 0] - 1000.0
+    assert r_abs[1, 0] == r_plain[1, 0]  # zero action survives this episode: nothing added
+    plain.close()
+    absorbing.close()
+
+
+def test_train_ars_trainable_mask_freezes_entries(tmp_path):
+    """Entries outside ``trainable`` keep their θ0 values; the others converge to the optimum; a wrong shape is
+    refused."""
+    from towfish_agents.training.ars import ARSConfig, train_ars
+
+    target = np.random.default_rng(7).standard_normal((2, 3))
+    mask = np.array([[True, True, False], [True, False, True]])
+    theta0 = np.full((2, 3), 0.5)
+    cfg = ARSConfig(n_directions=6, top_b=3, step_size=0.05, noise=0.05, iterations=150)
+    theta = train_ars([(_Quadratic(target), 4)], theta0, cfg, 0, tmp_path, trainable=mask)
+    np.testing.assert_array_equal(theta[~mask], theta0[~mask])
+    np.testing.assert_allclose(theta[mask], target[mask], atol=0.1 * np.abs(target).max())
+    with pytest.raises(ValueError, match="trainable"):
+        train_ars([(_Quadratic(target), 4)], theta0, cfg, 0, tmp_path / "bad", trainable=np.ones((3, 2), bool))
+
+
+@pytest.mark.parametrize(
+    ("name", "speed", "folder"), [("ars_linear_search", 3.0, "3ms"), ("ars_linear_sampling", 0.5, "0.5ms")]
+)
+def test_shipped_linear_agent_replays_its_suite_episodes(name, speed, folder):
+    """The shipped from-scratch agent is a plain linear policy (no controller in it, zero at trim) and replays
+    the J that docs/results/pure_ars/<folder>/episodes.csv recorded for suite_v1's first goal episodes."""
+    import csv
+    from pathlib import Path
+
+    import gymnasium as gym
+
+    import towfish_env  # noqa: F401
+    from towfish_agents.common.trained import load_trained, pretrained_dir
+    from towfish_agents.evaluation.scenarios import load_suite
+
+    agent = load_trained(pretrained_dir() / name)
+    assert agent.base is None and agent.env_id == "TowFish-v0"
+    assert agent.model.policy.mlp_extractor.policy_net.__len__() == 0  # linear: action_net on obs_n
+    trim = np.zeros(9, dtype=np.float32)
+    trim[8] = (speed - 1.75) / 1.25
+    np.testing.assert_array_equal(agent.predict(trim)[0], np.zeros(2, dtype=np.float32))
+    results = Path(__file__).resolve().parents[1] / "docs" / "results" / "pure_ars" / folder / "episodes.csv"
+    recorded = {
+        (r["scenario"], int(r["seed"])): float(r["J"])
+        for r in csv.DictReader(results.open())
+        if r["policy"] == f"pretrained:{name}"
+    }
+    for template in load_suite("suite_v1").templates:
+        if template["id"] not in ("kicks", "pitch15_kicks"):
+            continue
+        seed = template["seed_start"]
+        env = gym.make("TowFish-v0", speed=speed, actuators="both", **template["env_kwargs"])
+        obs, _ = env.reset(seed=seed, options=template["reset_options"])
+        total, done = 0.0, False
+        while not done:
+            obs, reward, terminated, truncated, _ = env.step(agent.predict(obs)[0])
+            total += reward
+            done = terminated or truncated
+        env.close()
+        np.testing.assert_allclose(-total, recorded[(template["id"], seed)], rtol=1e-5)
