@@ -2,10 +2,11 @@
 
 A config is one flat mapping, as in the zoo's ``hyperparams/*.yml`` (without the env-id level):
 the zoo keys (``n_timesteps``, ``policy``, ``n_envs``, ``normalize``, ``policy_kwargs``, the
-algorithm's own hyperparameters, schedules such as ``lin_3e-4``), plus ``algo`` (``ppo`` or
-``sac``), ``seed``, an ``env:`` section of ``TowFish-v0`` keyword arguments and the evaluation /
-checkpoint settings. The training env is named as rl-zoo names it: ``env_id:`` (default
-TowFish-v0) and ``env_kwargs:`` (that env's own arguments on top of the ``env:`` section, which
+algorithm's own hyperparameters, schedules such as ``lin_3e-4``), plus ``algo`` (``ppo``,
+``sac``, or with the extra ``sbx`` the JAX ``sbx_sac``, ``sbx_tqc``, ``sbx_crossq``:
+:mod:`towfish_agents.common.algos`), ``seed``, an ``env:`` section of ``TowFish-v0`` keyword
+arguments and the evaluation / checkpoint settings. The training env is named as rl-zoo names
+it: ``env_id:`` (default TowFish-v0) and ``env_kwargs:`` (that env's own arguments on top of the ``env:`` section, which
 stays the nominal TowFish-v0 model that evaluation and the residual's LQR use), and likewise
 ``eval_env_id:`` / ``eval_env_kwargs:`` for model selection (default: the training env). Each env
 checks its own arguments: the config builds it once. Example::
@@ -21,10 +22,11 @@ checks its own arguments: the config builds it once. Example::
       speed: 0.5
       actuators: both
 
-``load_config(path)`` returns a ``PPOConfig`` or ``SACConfig`` (both :class:`TrainConfig`);
+``load_config(path)`` returns a ``PPOConfig``, ``SACConfig``, ... (all :class:`TrainConfig`);
 any unknown or repeated key, wrong type or out-of-range value raises :class:`ConfigError` naming
 the file, the key and what is allowed. The algorithms' keys and defaults are read from the SB3
-classes' constructor signatures (:func:`algo_config_class`), so they follow the installed SB3.
+(or SBX) classes' constructor signatures (:func:`algo_config_class`), so they follow the installed
+library; an ``sbx_*`` config without ``sbx-rl`` installed is a one-line ConfigError naming the extra.
 
 The sections (``policy_kwargs``, ``normalize``, ``residual``, ``env``) and the scalar types are
 defined in :mod:`towfish_agents.common.config_sections` and re-exported here; this module holds
@@ -40,6 +42,7 @@ import re
 import types
 import typing
 import warnings
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Annotated, Any, ClassVar, Literal
 
@@ -53,6 +56,7 @@ from pydantic import (
 )
 
 from towfish_agents.common import yaml_io
+from towfish_agents.common.algos import ALGOS, SBX_ALGOS, algo_class, is_sbx
 from towfish_agents.common.config_sections import (
     ACTIVATIONS,  # noqa: F401 (re-exported)
     PRETRAIN_SEED_END,  # noqa: F401 (re-exported)
@@ -94,6 +98,7 @@ __all__ = [
     "TrainConfig",
     "UniqueKeyLoader",
     "algo_config_class",
+    "config_class",
     "count_arg",
     "load_config",
     "nominal_env",
@@ -103,7 +108,6 @@ __all__ = [
     "training_env",
 ]
 
-ALGOS = ("ppo", "sac")
 THREE_D_ENV_IDS = ("TowFish3D-v0",)
 """The 6-DOF envs: all arguments in ``env_kwargs``, the residual on ``lqr3d``."""
 
@@ -449,8 +453,14 @@ _RANGES: dict[str, dict[str, Any]] = {
         "ent_coef": Annotated[float | str, BeforeValidator(_check_ent_coef)],
         "target_update_interval": Annotated[Count, Field(ge=1)],
         "target_entropy": Annotated[float | Literal["auto"], BeforeValidator(_to_float)],
+        # SBX's own (its SAC, TQC, CrossQ): a critic learning rate, actor updates every policy_delay critic ones
+        "qf_learning_rate": Annotated[Real, Field(gt=0.0)] | None,
+        "policy_delay": Annotated[Count, Field(ge=1)],
+        "param_resets": list[Annotated[Count, Field(ge=0)]] | None,  # re-initialize the networks at these steps
     },
 }
+_RANGES["tqc"] = {**_RANGES["sac"], "top_quantiles_to_drop_per_net": Annotated[Count, Field(ge=0)]}
+_RANGES["crossq"] = _RANGES["sac"]
 
 _PLAIN_TYPES: dict[Any, Any] = {int: Count, float: Real, bool: bool, str: str, type(None): type(None)}
 
@@ -489,7 +499,35 @@ class _SACChecks(TrainConfig):
         return value
 
 
-_CHECKS: dict[str, type[TrainConfig]] = {"ppo": _PPOChecks, "sac": _SACChecks}
+class _SBXChecks(_SACChecks):
+    """What the JAX algorithms do not take: policy_kwargs their policy has no argument for, and the
+    project's torch-only steps (imitation pretraining, the residual's zeroed action layer)."""
+
+    @model_validator(mode="after")
+    def _sbx_supported(self) -> _SBXChecks:
+        if self.pretrain is not None:
+            raise ValueError(f"pretrain fits a torch network; algo {self.algo!r} (JAX) does not take it")
+        if self.residual is not None and self.residual.zero_init:
+            raise ValueError(f"residual.zero_init zeroes a torch layer; algo {self.algo!r} (JAX) does not take it")
+        if self.policy_kwargs is not None:
+            given = self.policy_kwargs.model_dump(exclude_none=True)
+            policy = algo_class(self.algo).policy_aliases[self.policy]
+            allowed = set(inspect.signature(policy.__init__).parameters) & set(PolicyKwargs.model_fields)
+            refused = sorted(set(given) - allowed)
+            if refused:
+                raise ValueError(
+                    f"policy_kwargs {refused} are not arguments of {self.algo}'s {self.policy}; "
+                    f"allowed: {sorted(allowed)}"
+                )
+            arch = given.get("net_arch")
+            if isinstance(arch, dict) and set(arch) != {"pi", "qf"}:
+                raise ValueError(
+                    f"policy_kwargs.net_arch as a dict needs exactly the keys pi and qf, got {sorted(arch)}"
+                )
+        return self
+
+
+_CHECKS: dict[str, type[TrainConfig]] = {"ppo": _PPOChecks, "sac": _SACChecks, **dict.fromkeys(SBX_ALGOS, _SBXChecks)}
 
 
 def sb3_hyperparameters(algo_cls: type) -> dict[str, tuple[Any, Any]]:
@@ -511,18 +549,17 @@ def sb3_hyperparameters(algo_cls: type) -> dict[str, tuple[Any, Any]]:
 
 
 def algo_config_class(algo: str, algo_cls: type | None = None) -> type[TrainConfig]:
-    """The config class of ``algo`` ("ppo" or "sac"): :class:`TrainConfig` plus the SB3 arguments.
+    """The config class of ``algo`` (one of :data:`ALGOS`): :class:`TrainConfig` plus the algorithm's arguments.
 
-    Keys and defaults are read from ``algo_cls`` (default: ``stable_baselines3.PPO``/``SAC``);
-    values are checked against the ranges above where known, else against SB3's annotation.
+    Keys and defaults are read from ``algo_cls`` (default: :func:`towfish_agents.common.algos.algo_class`,
+    e.g. ``stable_baselines3.PPO``, ``sbx.SAC``); values are checked against the ranges above where
+    known, else against the constructor's annotation.
     """
     if algo_cls is None:
-        import stable_baselines3
-
-        algo_cls = getattr(stable_baselines3, algo.upper())
+        algo_cls = algo_class(algo)
     fields = sb3_hyperparameters(algo_cls)
     cls = create_model(
-        f"{algo_cls.__name__}Config",
+        f"{'SBX' if is_sbx(algo) else ''}{algo_cls.__name__}Config",
         __base__=_CHECKS.get(algo, TrainConfig),
         __doc__=f"``{algo}`` hyperparameters: the keyword arguments of ``{algo_cls.__module__}.{algo_cls.__name__}``.",
         algo=(Literal[algo], ...),
@@ -533,16 +570,33 @@ def algo_config_class(algo: str, algo_cls: type | None = None) -> type[TrainConf
 
 
 @functools.cache
-def _config_classes() -> dict[str, type[TrainConfig]]:
-    return {algo: algo_config_class(algo) for algo in ALGOS}
+def config_class(algo: str) -> type[TrainConfig]:
+    """The config class of ``algo``, built on first use (ImportError naming the extra for a missing ``sbx``)."""
+    return algo_config_class(algo)
+
+
+class _ConfigClasses(Mapping):
+    """``{algo: config class}`` for :data:`ALGOS`; each class is built when first looked up, so the SB3
+    algorithms need no ``sbx`` installed."""
+
+    def __getitem__(self, algo: str) -> type[TrainConfig]:
+        if algo not in ALGOS:
+            raise KeyError(algo)
+        return config_class(algo)
+
+    def __iter__(self):
+        return iter(ALGOS)
+
+    def __len__(self) -> int:
+        return len(ALGOS)
 
 
 def __getattr__(name: str) -> Any:
     # Built on first use: reading the SB3 signatures imports torch, which `towfish --help` does not need.
     if name == "CONFIG_CLASSES":
-        return _config_classes()
+        return _ConfigClasses()
     if name in ("PPOConfig", "SACConfig"):
-        return _config_classes()[name[:3].lower()]
+        return config_class(name[:3].lower())
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
@@ -553,7 +607,10 @@ def parse_config(data: Any, source: str = "<config>") -> TrainConfig:
     algo = data.get("algo")
     if algo not in ALGOS:
         raise ConfigError(f"{source}: algo: must be one of {sorted(ALGOS)} (got {algo!r})")
-    cls = _config_classes()[algo]
+    try:
+        cls = config_class(algo)
+    except ImportError as exc:  # an sbx_* algorithm without the extra
+        raise ConfigError(f"{source}: algo: {exc}") from None
     try:
         return cls.model_validate(data)
     except ValidationError as exc:

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from towfish_agents.common.algos import ALGOS, OFF_POLICY
 from towfish_agents.common.config import ConfigError, TrainConfig, read_yaml
 
 __all__ = [
@@ -164,7 +165,7 @@ def is_run_folder(run_dir: Path) -> bool:
         config = read_yaml(run_dir / "config.yaml")
     except (ConfigError, UnicodeDecodeError):  # not valid YAML, or a key given twice: not ours
         return False
-    return isinstance(config, dict) and config.get("algo") in ("ppo", "sac") and "n_timesteps" in config
+    return isinstance(config, dict) and config.get("algo") in ALGOS and "n_timesteps" in config
 
 
 def check_output_path(run_dir: Path) -> None:
@@ -264,7 +265,7 @@ def find_checkpoint(run_dir: Path, cfg: TrainConfig) -> tuple[int, Path]:
     """The newest complete checkpoint: (timesteps, model zip path).
 
     Complete means the model zip is intact and its VecNormalize statistics (with ``normalize``)
-    and replay buffer (SAC) exist; the zip is written last, so it marks a finished checkpoint.
+    and replay buffer (SAC, SBX) exist; the zip is written last, so it marks a finished checkpoint.
     """
     ckpt_dir = run_dir / "checkpoints"
     found = []
@@ -275,7 +276,7 @@ def find_checkpoint(run_dir: Path, cfg: TrainConfig) -> tuple[int, Path]:
         steps = int(match.group(1))
         if cfg.normalize is not None and not (ckpt_dir / f"model_vecnormalize_{steps}_steps.pkl").exists():
             continue
-        if cfg.algo == "sac" and not (ckpt_dir / f"model_replay_buffer_{steps}_steps.pkl").exists():
+        if cfg.algo in OFF_POLICY and not (ckpt_dir / f"model_replay_buffer_{steps}_steps.pkl").exists():
             continue
         found.append((steps, path))
     for steps, path in sorted(found, reverse=True):
@@ -323,12 +324,12 @@ def resume_point(run_dir: Path, cfg: TrainConfig) -> ResumePoint:
     final_steps = zip_timesteps(final) if final_ok else -1
     if final_steps >= ckpt_steps:
         buffer = ckpt_dir / f"model_replay_buffer_{final_steps}_steps.pkl"
-        if cfg.algo != "sac" or not buffer.exists():
+        if cfg.algo not in OFF_POLICY or not buffer.exists():
             buffer = None
         stats = run_dir / "vecnormalize.pkl" if cfg.normalize is not None else None
         return ResumePoint(final_steps, final, stats, buffer, finished=True)
     stats = ckpt_dir / f"model_vecnormalize_{ckpt_steps}_steps.pkl" if cfg.normalize is not None else None
-    buffer = ckpt_dir / f"model_replay_buffer_{ckpt_steps}_steps.pkl" if cfg.algo == "sac" else None
+    buffer = ckpt_dir / f"model_replay_buffer_{ckpt_steps}_steps.pkl" if cfg.algo in OFF_POLICY else None
     return ResumePoint(ckpt_steps, ckpt, stats, buffer, finished=False)
 
 

@@ -39,9 +39,9 @@ class TrainedPolicy:
     """A trained SB3 agent with its frozen observation normalization.
 
     Attributes: ``name`` (the run folder's name; ``"<algo>+lqr:<folder>"`` for a residual
-    agent), ``algo`` (``"ppo"``/``"sac"``), ``env_kwargs`` (for ``gym.make("TowFish-v0",
+    agent), ``algo`` (``"ppo"``/``"sac"``/``"sbx_sac"``, ...), ``env_kwargs`` (for ``gym.make("TowFish-v0",
     **env_kwargs)``; a TowFish3D-v0 agent's for ``gym.make("TowFish3D-v0", **env_kwargs)``),
-    ``actuators``, ``config`` (the resolved training config), ``model`` (the SB3
+    ``actuators``, ``config`` (the resolved training config), ``model`` (the SB3 or SBX
     model), ``model_path``, ``stats_path`` (its VecNormalize pickle, or None), and for a residual
     agent ``base`` (the fixed controller whose action the network corrects) and ``residual_scale``
     (both None otherwise).
@@ -215,7 +215,8 @@ def _float64_actor(model: Any) -> Any:
 
     PPO: ``action_net(mlp_extractor.forward_actor(obs))`` clipped to the action space (SB3's
     ``predict``; with gSDE too, the deterministic action is the mean). SAC: ``tanh(mu(latent_pi(obs)))``
-    rescaled to the action space. Checked against SB3's float32 ``predict`` on probe observations.
+    rescaled to the action space; SBX's SAC/TQC (flax): the same, from the actor's Dense layers
+    (:func:`_sbx_layers`). Checked against the model's float32 ``predict`` on probe observations.
     """
     import copy
 
@@ -229,7 +230,16 @@ def _float64_actor(model: Any) -> Any:
     low = torch.as_tensor(np.asarray(space.low, dtype=np.float64))
     high = torch.as_tensor(np.asarray(space.high, dtype=np.float64))
     actor = getattr(policy, "actor", None)
-    if actor is not None and hasattr(actor, "latent_pi") and hasattr(actor, "mu") and not actor.use_sde:
+    if hasattr(policy, "actor_state"):  # SBX (JAX)
+        layers = _sbx_layers(policy)
+        if layers is None:
+            return None
+        latent, mu = layers
+
+        def act(obs: Any) -> Any:
+            return low + 0.5 * (torch.tanh(mu(latent(obs.flatten(1)))) + 1.0) * (high - low)
+
+    elif actor is not None and hasattr(actor, "latent_pi") and hasattr(actor, "mu") and not actor.use_sde:
         if not isinstance(actor.features_extractor, FlattenExtractor):
             return None
         latent, mu = copy.deepcopy(actor.latent_pi).double(), copy.deepcopy(actor.mu).double()
@@ -257,6 +267,53 @@ def _float64_actor(model: Any) -> Any:
         warnings.warn("float64 actor does not match SB3's predict; using SB3's float32 predict", stacklevel=3)
         return None
     return act
+
+
+def _sbx_layers(policy: Any) -> tuple[Any, Any] | None:
+    """float64 torch copies ``(latent_pi, mu)`` of an SBX SAC/TQC actor (``SquashedGaussianActor``: Dense layers
+    with the activation, then the mean layer; its deterministic action is tanh of the mean), or None for
+    another network (CrossQ's batch renormalization, Simba's residual blocks)."""
+    import functools
+
+    import torch
+    import torch.nn.functional as F
+
+    actor = policy.actor
+    if type(actor).__name__ != "SquashedGaussianActor":
+        return None
+    params = policy.actor_state.params.get("params", {})
+    n_hidden = len(actor.net_arch)
+    if sorted(params) != sorted(f"Dense_{i}" for i in range(n_hidden + 2)):  # hidden, mean, log_std
+        return None
+    fn = actor.activation_fn
+    name, keywords = getattr(fn, "__name__", None), {}
+    if isinstance(fn, functools.partial):
+        name, keywords = getattr(fn.func, "__name__", None), dict(fn.keywords)
+    exact_gelu = keywords.pop("approximate", True) is False
+    torch_fn = {
+        "relu": torch.relu,
+        "tanh": torch.tanh,
+        "elu": F.elu,
+        "leaky_relu": F.leaky_relu,
+        "silu": F.silu,
+        "gelu": functools.partial(F.gelu, approximate="none" if exact_gelu else "tanh"),
+    }.get(name)
+    if torch_fn is None or keywords:
+        return None
+
+    def dense(i: int) -> Any:
+        layer = torch.nn.Linear(*np.shape(params[f"Dense_{i}"]["kernel"]), dtype=torch.float64)
+        with torch.no_grad():
+            layer.weight.copy_(torch.as_tensor(np.asarray(params[f"Dense_{i}"]["kernel"], dtype=np.float64).T))
+            layer.bias.copy_(torch.as_tensor(np.asarray(params[f"Dense_{i}"]["bias"], dtype=np.float64)))
+        return layer
+
+    class _Activation(torch.nn.Module):
+        def forward(self, x: Any) -> Any:
+            return torch_fn(x)
+
+    hidden = [module for i in range(n_hidden) for module in (dense(i), _Activation())]
+    return torch.nn.Sequential(*hidden), dense(n_hidden)
 
 
 def _read_obs_stats(path: Path) -> tuple[np.ndarray | None, np.ndarray | None, float, float]:
@@ -288,8 +345,10 @@ def load_trained(run_dir: str | Path, which: Literal["best", "final"] = "best") 
     from towfish_agents.common.run_folder import checkpoint_pair, stats_match, zip_timesteps
 
     config = read_yaml(config_path)  # a key given twice is a ConfigError, not "last wins"
-    if not isinstance(config, dict) or config.get("algo") not in ("ppo", "sac"):
-        raise ValueError(f"{config_path}: 'algo' must be 'ppo' or 'sac'")
+    from towfish_agents.common.algos import ALGOS, algo_class
+
+    if not isinstance(config, dict) or config.get("algo") not in ALGOS:
+        raise ValueError(f"{config_path}: 'algo' must be one of {list(ALGOS)}")
     env = _provenance_env(run_dir)
 
     normalize = config.get("normalize")
@@ -328,10 +387,9 @@ def load_trained(run_dir: str | Path, which: Literal["best", "final"] = "best") 
         stats = _read_obs_stats(stats_path)
 
     import torch
-    from stable_baselines3 import PPO, SAC
 
     torch.set_num_threads(1)  # inference on a 9-input MLP: extra threads only cost
-    algo = {"ppo": PPO, "sac": SAC}[config["algo"]]
+    algo = algo_class(config["algo"])  # an SBX run without sbx-rl installed: ImportError naming the extra
     # Schedules are only needed to keep training; replacing them avoids unpickling closures
     # across Python/SB3 versions (rl-zoo's enjoy.py does the same).
     custom = {"learning_rate": 0.0, "lr_schedule": lambda _: 0.0, "clip_range": lambda _: 0.0}

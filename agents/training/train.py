@@ -1,4 +1,4 @@
-"""``towfish train``: train an SB3 PPO or SAC agent on TowFish-v0 from a YAML config.
+"""``towfish train``: train an SB3 PPO or SAC agent (or an SBX SAC, TQC, CrossQ one) from a YAML config.
 
     towfish train configs/ppo_sampling.yaml [--seed N] [--n-timesteps N] [--output runs/NAME]
     towfish train --resume runs/NAME            # continue an interrupted or killed run
@@ -219,7 +219,12 @@ def sb3_schedule(value: float | str):
     return float(value)
 
 
-def _activation(name: str):
+def _activation(name: str, algo: str = "ppo"):
+    """The activation class (SB3, torch) or function (SBX, flax) of a config's ``activation_fn`` name."""
+    from towfish_agents.common.algos import flax_activation, is_sbx
+
+    if is_sbx(algo):
+        return flax_activation(name)
     import torch.nn as nn
 
     return {
@@ -240,14 +245,15 @@ def sb3_kwargs(cfg: TrainConfig) -> dict[str, Any]:
             kwargs[key] = sb3_schedule(kwargs[key])
     policy_kwargs = kwargs.get("policy_kwargs")
     if policy_kwargs and "activation_fn" in policy_kwargs:
-        policy_kwargs["activation_fn"] = _activation(policy_kwargs["activation_fn"])
+        policy_kwargs["activation_fn"] = _activation(policy_kwargs["activation_fn"], cfg.algo)
     return kwargs
 
 
 def algo_class(algo: str):
-    from stable_baselines3 import PPO, SAC
+    """The SB3 (or SBX) class of a config's ``algo`` (:func:`towfish_agents.common.algos.algo_class`)."""
+    from towfish_agents.common import algos
 
-    return {"ppo": PPO, "sac": SAC}[algo]
+    return algos.algo_class(algo)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -329,6 +335,7 @@ def _train_locked(cfg: TrainConfig, run_dir: Path, point: ResumePoint | None, pr
     from stable_baselines3.common.callbacks import CallbackList
     from stable_baselines3.common.vec_env import VecNormalize
 
+    from towfish_agents.common.algos import OFF_POLICY
     from towfish_agents.common.callbacks import (
         FixedSeedEvalCallback,
         ProgressCallback,
@@ -364,7 +371,7 @@ def _train_locked(cfg: TrainConfig, run_dir: Path, point: ResumePoint | None, pr
         model.set_random_seed(cfg.seed + start_steps)
         if point.replay_buffer is not None:
             model.load_replay_buffer(point.replay_buffer)
-        elif cfg.algo == "sac":
+        elif cfg.algo in OFF_POLICY:
             warnings.warn(
                 f"{run_dir}: no replay buffer saved with {point.model.name}; continuing with an empty one", stacklevel=2
             )

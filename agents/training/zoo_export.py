@@ -20,6 +20,7 @@ from typing import Any
 
 import yaml
 
+from towfish_agents.common.algos import is_sbx
 from towfish_agents.common.config import PROJECT_KEYS, ConfigError, TrainConfig, load_config
 
 __all__ = ["zoo_command", "zoo_hyperparams", "zoo_text"]
@@ -56,6 +57,11 @@ def zoo_hyperparams(cfg: TrainConfig) -> dict[str, Any]:
             f"env_id {cfg.env_id} (waves/randomize): the export writes {ENV_ID} hyperparameters with the env "
             "section as its env_kwargs; rl_zoo3 cannot draw a sea or coefficients per episode the way towfish "
             "train does; export a config without them"
+        )
+    if is_sbx(cfg.algo):
+        raise ConfigError(
+            f"algo: {cfg.algo} is an SBX (JAX) algorithm; rl_zoo3.train runs SB3's classes under --algo "
+            "(the zoo runs SBX from a script that swaps them in); export an SB3 config (ppo, sac)"
         )
     if cfg.pretrain is not None:
         raise ConfigError(
