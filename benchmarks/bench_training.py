@@ -2,10 +2,13 @@
 
     python benchmarks/bench_training.py throughput                  # prints the table
     python benchmarks/bench_training.py throughput --write          # -> benchmarks/results/training_throughput.md
+    python benchmarks/bench_training.py throughput --configs sac_search sbx_sac_search   # SB3 vs SBX (extra sbx)
     python benchmarks/bench_training.py wall-times runs/ --write    # -> benchmarks/results/training_wall_times.md
 
 ``throughput`` times ``model.learn`` with each full config's hyperparameters (no evaluation, no
-checkpoints) for a fixed number of steps after a warm-up, with 1 and 2 torch threads.
+checkpoints) for a fixed number of steps after a warm-up, with 1 and 2 torch threads (an SBX config
+once: JAX's XLA thread pool is set per process). The configs are timed in rounds (each config once
+per round, ``--repeats`` rounds), so A and B see the same load; a row is the best of its rounds.
 ``wall-times`` collects ``summary.json`` / ``evaluations.npz`` of finished runs (``towfish train``
 writes them) and, when ``towfish_env.control.lqr`` exists, the LQR's mean return on the same evaluation
 episodes for a sanity check. Not a test: numbers depend on the machine and its load.
@@ -23,8 +26,21 @@ from pathlib import Path
 import numpy as np
 from bench_step import load_average, publish
 
+from towfish_agents.common.algos import OFF_POLICY, is_sbx
+
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
+
+
+DEFAULT_CONFIGS = ["ppo_sampling", "sac_sampling", "sac_search_n4"]
+
+
+def replay_ratio(cfg) -> float | None:
+    """Gradient steps per env step of an off-policy config (None for PPO): gradient_steps / (train_freq · n_envs)."""
+    if cfg.algo not in OFF_POLICY:
+        return None
+    gradient_steps = cfg.train_freq * cfg.n_envs if cfg.gradient_steps == -1 else cfg.gradient_steps
+    return gradient_steps / (cfg.train_freq * cfg.n_envs)
 
 
 def measure(config: Path, steps: int, threads: int, repeats: int) -> dict:
@@ -37,11 +53,11 @@ def measure(config: Path, steps: int, threads: int, repeats: int) -> dict:
     torch.set_num_threads(threads)
     cfg = load_config(config)
     kwargs = sb3_kwargs(cfg)
-    if cfg.algo == "sac":
+    if cfg.algo in OFF_POLICY:
         kwargs["learning_starts"] = 100  # time the gradient-step regime, not the random warm-up
     venv = normalize_env(make_train_env(cfg, seed=cfg.seed), cfg)
     model = algo_class(cfg.algo)(cfg.policy, venv, seed=cfg.seed, device="cpu", verbose=0, **kwargs)
-    warmup = cfg.n_steps * cfg.n_envs if cfg.algo == "ppo" else 300  # compile, allocate, fill
+    warmup = cfg.n_steps * cfg.n_envs if cfg.algo == "ppo" else 300  # compile (JAX), allocate, fill
     model.learn(warmup)
     rates = []
     for _ in range(repeats):
@@ -49,30 +65,56 @@ def measure(config: Path, steps: int, threads: int, repeats: int) -> dict:
         model.learn(steps, reset_num_timesteps=False)
         rates.append(steps / (time.perf_counter() - t0))
     venv.close()
-    return {"config": config.stem, "algo": cfg.algo, "threads": threads, "steps": steps, "steps_per_s": max(rates)}
+    return {
+        "config": config.stem,
+        "algo": cfg.algo,
+        "threads": "XLA" if is_sbx(cfg.algo) else threads,
+        "n_envs": cfg.n_envs,
+        "replay_ratio": replay_ratio(cfg),
+        "steps": steps,
+        "steps_per_s": max(rates),
+    }
 
 
 def throughput(args: argparse.Namespace) -> None:
+    from towfish_agents.common.config import load_config
+
+    plan = []
+    for name in args.configs:
+        steps = 3 * 4096 if name.startswith("ppo") else 2000
+        sbx = is_sbx(load_config(ROOT / "configs" / f"{name}.yaml").algo)  # a missing extra: one-line error here
+        plan += [(name, steps, threads) for threads in ((1,) if sbx else (1, 2))]
+    rounds: dict[tuple, list[dict]] = {}
+    for round_ in range(args.repeats):  # interleaved: every config once per round
+        for name, steps, threads in plan:
+            row = measure(ROOT / "configs" / f"{name}.yaml", steps, threads, 1)
+            print(
+                f"round {round_ + 1}: {row['config']:<22} threads={row['threads']}: {row['steps_per_s']:8.0f} steps/s"
+            )
+            rounds.setdefault((name, threads), []).append(row)
     rows = []
-    plan = [(name, 3 * 4096 if name.startswith("ppo") else 2000) for name in args.configs]
-    for name, steps in plan:
-        for threads in (1, 2):
-            row = measure(ROOT / "configs" / f"{name}.yaml", steps, threads, args.repeats)
-            print(f"{row['config']:<14} threads={threads}: {row['steps_per_s']:8.0f} steps/s")
-            rows.append(row)
+    for runs in rounds.values():
+        best = max(runs, key=lambda r: r["steps_per_s"])
+        rows.append({**best, "all_steps_per_s": [r["steps_per_s"] for r in runs]})
+    command = "python benchmarks/bench_training.py throughput"
+    if args.configs != DEFAULT_CONFIGS:
+        command += " --configs " + " ".join(args.configs)
     lines = [
         "# Training throughput (env steps/s)",
         "",
-        f"`python benchmarks/bench_training.py throughput` on {platform.processor() or platform.machine()}, "
+        f"`{command}` on {platform.processor() or platform.machine()}, "
         f"{os.cpu_count()} cores, load average before/after {args._load0} / {load_average()} "
         "(the machine is shared: other jobs run too). `model.learn` only: no evaluation, no checkpoints; "
-        "best of {args.repeats} repeats.".replace("{args.repeats}", str(args.repeats)),
+        f"the configs timed in {args.repeats} interleaved rounds, best of the rounds (all rounds in brackets). "
+        "*replay ratio*: gradient steps per env step. SBX configs run JAX's XLA thread pool (its default).",
         "",
-        "| config | algo | torch threads | steps timed | steps/s |",
-        "|---|---|---|---|---|",
+        "| config | algo | n_envs | replay ratio | torch threads | steps timed | steps/s (rounds) |",
+        "|---|---|---|---|---|---|---|",
     ]
+    ratio = lambda r: "–" if r["replay_ratio"] is None else f"{r['replay_ratio']:g}"  # noqa: E731
     lines += [
-        f"| {r['config']} | {r['algo'].upper()} | {r['threads']} | {r['steps']} | {r['steps_per_s']:.0f} |"
+        f"| {r['config']} | {r['algo'].upper()} | {r['n_envs']} | {ratio(r)} | {r['threads']} | {r['steps']} "
+        f"| {r['steps_per_s']:.0f} ({', '.join(f'{v:.0f}' for v in r['all_steps_per_s'])}) |"
         for r in rows
     ]
     text = "\n".join(lines) + "\n"
@@ -172,12 +214,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="what", required=True)
     p = sub.add_parser("throughput", help="steps/s of PPO and SAC with the full configs' hyperparameters")
-    p.add_argument("--repeats", type=int, default=2)
+    p.add_argument("--repeats", type=int, default=2, help="interleaved rounds (each config once per round)")
     p.add_argument(
         "--configs",
         nargs="+",
-        default=["ppo_sampling", "sac_sampling", "sac_search_n4"],
-        help="config names in configs/ (PPO configs time 3 x 4096 steps, SAC configs 2000)",
+        default=DEFAULT_CONFIGS,
+        help="config names in configs/ (PPO configs time 3 x 4096 steps, SAC/SBX configs 2000)",
     )
     w = sub.add_parser("wall-times", help="table of finished runs (summary.json + evaluations.npz)")
     w.add_argument("runs", nargs="?", default=str(ROOT / "runs"))

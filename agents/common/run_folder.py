@@ -201,11 +201,13 @@ def prepare_new_run(run_dir: Path, overwrite: bool) -> None:
 
 # ---------------------------------------------------------------------------------------------
 # Where a resumed run starts
-_SB3_MEMBERS = frozenset({"data", "policy.pth"})
+_SB3_MEMBERS = frozenset({"data", "_stable_baselines3_version"})
+"""Written by every SB3 ``save`` (the version after the torch files): SBX's zips pickle the policy inside ``data``
+and hold no ``policy.pth``."""
 
 
 def zip_intact(path: Path) -> bool:
-    """An SB3 model zip that opens, has SB3's members and whose members pass their CRC check.
+    """An SB3 (or SBX) model zip that opens, has SB3's members and whose members pass their CRC check.
 
     The member check matters: SB3 stores torch's own zips (``policy.pth``) uncompressed inside,
     so a zip cut short can still open, as the inner torch archive, and pass the CRC check.
