@@ -34,7 +34,9 @@ MAX_MODULES_PER_FOLDER = 10
 # control/ holds one module per controller (safe-control-gym's registry layout): the MPC family is five of them
 # (the longitudinal MPC, its RTI and offset-free forms, the model-interface MPC and the 6-DOF fish's settings of
 # it) and is the next folder to split into a package of its own.
-FOLDER_LIMITS = {"envs": 11, "control": 12}
+# common/ gained algos.py (the algorithm names, classes and constructor-read hyperparameters that configs, run
+# folders and trained-agent loading share); yaml_io.py and evaluation_names.py are the candidates to fold together.
+FOLDER_LIMITS = {"envs": 11, "control": 12, "common": 11}
 MAX_LINES = 600
 # The compiled kernel stays one module: the CasADi form re-evaluates its functions with their module
 # globals rebound (towfish_env.physics.casadi_model), which a split across modules would break.

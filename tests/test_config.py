@@ -8,6 +8,7 @@ import pytest
 import yaml
 
 from towfish_agents.common.config import (
+    ALGOS,
     NOT_HYPERPARAMETERS,
     ConfigError,
     PPOConfig,
@@ -41,7 +42,7 @@ def test_required_configs_exist():
 @pytest.mark.parametrize("path", CONFIGS + PRETRAINED, ids=lambda p: p.stem if p.stem != "config" else p.parent.name)
 def test_shipped_configs_load_and_round_trip(path: Path):
     cfg = load_config(path)
-    assert cfg.algo in ("ppo", "sac")
+    assert cfg.algo in ALGOS
     again = parse_config(yaml.safe_load(yaml.safe_dump(cfg.to_yaml_dict())), "resolved")
     assert again == cfg  # RUN/config.yaml reproduces the run
     assert sb3_kwargs(cfg)  # every value turns into an SB3 argument

@@ -38,9 +38,6 @@ from __future__ import annotations
 
 import functools
 import inspect
-import re
-import types
-import typing
 import warnings
 from collections.abc import Mapping
 from pathlib import Path
@@ -56,24 +53,27 @@ from pydantic import (
 )
 
 from towfish_agents.common import yaml_io
-from towfish_agents.common.algos import ALGOS, SBX_ALGOS, algo_class, is_sbx
+from towfish_agents.common.algos import (
+    ALGOS,
+    NOT_HYPERPARAMETERS,
+    SBX_ALGOS,
+    algo_class,
+    is_sbx,
+    sb3_hyperparameters,
+)
 from towfish_agents.common.config_sections import (
     ACTIVATIONS,  # noqa: F401 (re-exported)
     PRETRAIN_SEED_END,  # noqa: F401 (re-exported)
     Count,
     EnvConfig,
-    Gamma,
     IntegralObsConfig,
     NormalizeConfig,
     PolicyKwargs,
     PretrainConfig,
-    Real,
     ResidualConfig,
-    Schedule,
     Speed,
     _parse_zoo_string,
     _Strict,
-    _to_float,
     count_arg,
     format_validation_errors,
 )
@@ -396,89 +396,11 @@ class TrainConfig(_Strict):
         return out
 
 
-def _check_ent_coef(value: Any) -> Any:
-    value = _to_float(value)
-    if isinstance(value, str):
-        if value == "auto" or re.fullmatch(r"auto_[0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?", value):
-            return value
-        raise ValueError(f"ent_coef must be a number >= 0, 'auto' or 'auto_<initial value>', got {value!r}")
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or value < 0:
-        raise ValueError(f"ent_coef must be a number >= 0, 'auto' or 'auto_<initial value>', got {value!r}")
-    return float(value)
-
-
-# SB3 constructor arguments the config does not take as hyperparameters: ``policy``,
-# ``policy_kwargs``, ``seed`` and ``device`` are zoo/config keys of their own, the rest is set by
-# ``towfish train``. Arguments whose annotation is not a YAML value (buffer classes, action
-# noise objects) cannot be given either.
 ZOO_KEYS = frozenset({"n_timesteps", "policy", "n_envs", "normalize", "policy_kwargs"})
 """The rl-zoo keys of a config besides the algorithm's hyperparameters."""
 PROJECT_KEYS = (frozenset(TrainConfig.model_fields) | {"env_kwargs"}) - ZOO_KEYS
 """This project's own config keys (env section, seeds, evaluation, residual, randomize, waves, ...):
 not rl-zoo keys and not hyperparameters, so neither searchable nor exported to rl_zoo3."""
-
-NOT_HYPERPARAMETERS = frozenset(
-    {"self", "policy", "env", "policy_kwargs", "seed", "device", "tensorboard_log", "verbose", "_init_setup_model"}
-)
-
-# Allowed ranges of the hyperparameters this project knows. Keys, defaults and every other
-# argument come from the SB3 signature, so a new SB3 argument is accepted with SB3's default.
-_RANGES: dict[str, dict[str, Any]] = {
-    "common": {
-        "learning_rate": Schedule,
-        "gamma": Gamma,
-        "sde_sample_freq": Annotated[Count, Field(ge=-1)],
-        "stats_window_size": Annotated[Count, Field(ge=1)],
-    },
-    "ppo": {
-        "n_steps": Annotated[Count, Field(ge=2)],
-        "batch_size": Annotated[Count, Field(ge=2)],
-        "n_epochs": Annotated[Count, Field(ge=1, le=1000)],
-        "gae_lambda": Annotated[Real, Field(ge=0.0, le=1.0)],
-        "clip_range": Schedule,
-        "clip_range_vf": Annotated[Real, Field(gt=0.0)] | None,
-        "ent_coef": Annotated[Real, Field(ge=0.0)],
-        "vf_coef": Annotated[Real, Field(ge=0.0)],
-        "max_grad_norm": Annotated[Real, Field(gt=0.0)],
-        "target_kl": Annotated[Real, Field(gt=0.0)] | None,
-    },
-    "sac": {
-        "buffer_size": Annotated[Count, Field(ge=1)],
-        "learning_starts": Annotated[Count, Field(ge=0)],
-        "batch_size": Annotated[Count, Field(ge=1)],
-        "tau": Annotated[Real, Field(gt=0.0, le=1.0)],
-        "train_freq": Annotated[Count, Field(ge=1)],
-        "gradient_steps": Annotated[Count, Field(ge=-1)],
-        "n_steps": Annotated[Count, Field(ge=1)],
-        "ent_coef": Annotated[float | str, BeforeValidator(_check_ent_coef)],
-        "target_update_interval": Annotated[Count, Field(ge=1)],
-        "target_entropy": Annotated[float | Literal["auto"], BeforeValidator(_to_float)],
-        # SBX's own (its SAC, TQC, CrossQ): a critic learning rate, actor updates every policy_delay critic ones
-        "qf_learning_rate": Annotated[Real, Field(gt=0.0)] | None,
-        "policy_delay": Annotated[Count, Field(ge=1)],
-        "param_resets": list[Annotated[Count, Field(ge=0)]] | None,  # re-initialize the networks at these steps
-    },
-}
-_RANGES["tqc"] = {**_RANGES["sac"], "top_quantiles_to_drop_per_net": Annotated[Count, Field(ge=0)]}
-_RANGES["crossq"] = _RANGES["sac"]
-
-_PLAIN_TYPES: dict[Any, Any] = {int: Count, float: Real, bool: bool, str: str, type(None): type(None)}
-
-
-def _yaml_type(annotation: Any) -> Any:
-    """The pydantic type for an SB3 annotation built from YAML values, else None (e.g. a class)."""
-    if annotation in _PLAIN_TYPES:
-        return _PLAIN_TYPES[annotation]
-    origin, args = typing.get_origin(annotation), typing.get_args(annotation)
-    if origin in (typing.Union, types.UnionType):
-        members = [_yaml_type(a) for a in args]
-        return None if any(m is None for m in members) else typing.Union[tuple(members)]  # noqa: UP007
-    if origin is dict and args and args[0] is str:
-        return dict[str, Any]
-    if origin in (tuple, list) and args and Ellipsis not in args:
-        members = [_yaml_type(a) for a in args]
-        return None if any(m is None for m in members) else tuple[tuple(members)]
-    return None
 
 
 class _PPOChecks(TrainConfig):
@@ -528,24 +450,6 @@ class _SBXChecks(_SACChecks):
 
 
 _CHECKS: dict[str, type[TrainConfig]] = {"ppo": _PPOChecks, "sac": _SACChecks, **dict.fromkeys(SBX_ALGOS, _SBXChecks)}
-
-
-def sb3_hyperparameters(algo_cls: type) -> dict[str, tuple[Any, Any]]:
-    """``{name: (pydantic type, SB3 default)}`` for the YAML-settable arguments of an SB3 algorithm class."""
-    name = algo_cls.__name__.lower()
-    ranges = {**_RANGES["common"], **_RANGES.get(name, {})}
-    out = {}
-    try:  # annotations written as strings (``from __future__ import annotations``) are evaluated
-        signature = inspect.signature(algo_cls.__init__, eval_str=True)
-    except (NameError, TypeError, SyntaxError):
-        signature = inspect.signature(algo_cls.__init__)
-    for key, param in signature.parameters.items():
-        if key in NOT_HYPERPARAMETERS or param.default is inspect.Parameter.empty:
-            continue
-        annotation = ranges.get(key) or _yaml_type(param.annotation)
-        if annotation is not None:
-            out[key] = (annotation, param.default)
-    return out
 
 
 def algo_config_class(algo: str, algo_cls: type | None = None) -> type[TrainConfig]:
