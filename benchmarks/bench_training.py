@@ -6,7 +6,7 @@
     python benchmarks/bench_training.py wall-times runs/ --write    # -> benchmarks/results/training_wall_times.md
 
 ``throughput`` times ``model.learn`` with each full config's hyperparameters (no evaluation, no
-checkpoints) for a fixed number of steps after a warm-up, with 1 and 2 torch threads (an SBX config
+checkpoints) for a fixed number of steps after a warm-up, with 1 and 2 torch threads (``--threads``; an SBX config
 once: JAX's XLA thread pool is set per process). The configs are timed in rounds (each config once
 per round, ``--repeats`` rounds), so A and B see the same load; a row is the best of its rounds.
 ``wall-times`` collects ``summary.json`` / ``evaluations.npz`` of finished runs (``towfish train``
@@ -83,7 +83,7 @@ def throughput(args: argparse.Namespace) -> None:
     for name in args.configs:
         steps = 3 * 4096 if name.startswith("ppo") else 2000
         sbx = is_sbx(load_config(ROOT / "configs" / f"{name}.yaml").algo)  # a missing extra: one-line error here
-        plan += [(name, steps, threads) for threads in ((1,) if sbx else (1, 2))]
+        plan += [(name, steps, threads) for threads in ((1,) if sbx else args.threads)]
     rounds: dict[tuple, list[dict]] = {}
     for round_ in range(args.repeats):  # interleaved: every config once per round
         for name, steps, threads in plan:
@@ -99,6 +99,10 @@ def throughput(args: argparse.Namespace) -> None:
     command = "python benchmarks/bench_training.py throughput"
     if args.configs != DEFAULT_CONFIGS:
         command += " --configs " + " ".join(args.configs)
+    if args.threads != [1, 2]:
+        command += " --threads " + " ".join(map(str, args.threads))
+    if args.repeats != 2:
+        command += f" --repeats {args.repeats}"
     lines = [
         "# Training throughput (env steps/s)",
         "",
@@ -221,6 +225,7 @@ def main() -> None:
         default=DEFAULT_CONFIGS,
         help="config names in configs/ (PPO configs time 3 x 4096 steps, SAC/SBX configs 2000)",
     )
+    p.add_argument("--threads", type=int, nargs="+", default=[1, 2], help="torch threads of the SB3 configs")
     w = sub.add_parser("wall-times", help="table of finished runs (summary.json + evaluations.npz)")
     w.add_argument("runs", nargs="?", default=str(ROOT / "runs"))
     for sp in (p, w):
