@@ -123,6 +123,11 @@ def test_sbx_run_saves_and_replays_through_load_trained(run, tmp_path):
         theirs = policy.model.predict(policy.normalize_obs(probe), deterministic=True)[0]  # SBX's float32 jax
         np.testing.assert_allclose(ours, theirs, atol=1e-5)
         assert np.ptp(ours, axis=0).min() > 1e-3  # the probe observations get different actions
+    from towfish_agents.evaluation.specs import resolve_policy  # what `towfish evaluate --policy RUN@final` loads
+
+    np.testing.assert_array_equal(
+        resolve_policy(f"{run}@final").predict(probe)[0], load_trained(run, "final").predict(probe)[0]
+    )
     shipped = load_trained(ship_pretrained(run, "sbx_tiny", root=tmp_path), "best")
     np.testing.assert_array_equal(shipped.predict(probe)[0], load_trained(run, "best").predict(probe)[0])
     env = gym.make("TowFish-v0", **shipped.env_kwargs)
