@@ -13,6 +13,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import pytest
+import sbx  # noqa: F401  (the dev extra; imported here so JAX's import time is not charged to one test)
 import yaml
 
 import towfish_env  # noqa: F401
@@ -60,12 +61,15 @@ def test_sbx_configs_read_sbx_signatures(name, algo, cls):
 
 
 def test_sbx_and_sb3_sac_share_the_replay_ratio_of_their_config():
-    sb3, sbx = load_config(CONFIGS / "sac_search_n4_g4.yaml"), load_config(CONFIGS / "sbx_sac_search_n4_g4.yaml")
-    a, b = sb3.algo_kwargs(), sbx.algo_kwargs()
+    torch_cfg, jax_cfg = (
+        load_config(CONFIGS / "sac_search_n4_g4.yaml"),
+        load_config(CONFIGS / "sbx_sac_search_n4_g4.yaml"),
+    )
+    a, b = torch_cfg.algo_kwargs(), jax_cfg.algo_kwargs()
     shared = set(a) & set(b)
     assert {"learning_rate", "batch_size", "gamma", "train_freq", "gradient_steps", "policy_kwargs"} <= shared
     assert {k: a[k] for k in shared} == {k: b[k] for k in shared}
-    assert sbx.gradient_steps == sbx.n_envs * sbx.train_freq  # one gradient step per env step
+    assert jax_cfg.gradient_steps == jax_cfg.n_envs * jax_cfg.train_freq  # one gradient step per env step
 
 
 @pytest.mark.parametrize(
@@ -87,7 +91,7 @@ def test_bad_sbx_configs_get_one_line_errors(changes, message):
     assert message in str(info.value)
 
 
-def test_a_missing_extra_is_named(monkeypatch, tmp_path):
+def test_a_missing_extra_is_named(monkeypatch, tmp_path, capsys):
     run = tmp_path / "run"  # an SBX run folder as load_trained reads it (the model itself is never opened)
     run.mkdir()
     (run / "config.yaml").write_text(yaml.safe_dump({**_smoke(), "normalize": False}))
@@ -96,14 +100,26 @@ def test_a_missing_extra_is_named(monkeypatch, tmp_path):
     monkeypatch.setitem(sys.modules, "sbx", None)  # `import sbx` now raises ImportError
     try:
         with pytest.raises(
-            ConfigError, match=r"algo: algo 'sbx_sac' needs the optional dependency sbx-rl: pip install"
+            ConfigError, match=r"x.yaml: algo 'sbx_sac' needs the optional dependency sbx-rl: pip install"
         ):
             parse_config(_smoke(), "x.yaml")
         with pytest.raises(ImportError, match=r"towfish\[sbx\]"):
             load_trained(run)
         parse_config({**_smoke(), "algo": "sac"}, "x.yaml")  # SB3's algorithms need no sbx
+        out = str(tmp_path / "eval")
+        assert main(["evaluate", "--policy", str(run), "--speed", "3", "--episodes", "1", "--out", out]) == 2
+        assert main(["train", str(run / "config.yaml"), "--output", str(tmp_path / "new")]) == 2
+        errors = capsys.readouterr().err.strip().splitlines()
+        assert len(errors) == 2 and all("pip install 'towfish[sbx]'" in line for line in errors)
     finally:
         config_module.config_class.cache_clear()
+
+
+def test_zoo_export_refuses_an_sbx_config():
+    from towfish_agents.training.zoo_export import zoo_hyperparams
+
+    with pytest.raises(ConfigError, match="sbx_sac is an SBX"):
+        zoo_hyperparams(load_config(CONFIGS / "sbx_sac_search.yaml"))
 
 
 # ---------------------------------------------------------------------------------------------

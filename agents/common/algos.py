@@ -40,6 +40,7 @@ __all__ = [
     "OFF_POLICY",
     "SB3_ALGOS",
     "SBX_ALGOS",
+    "MissingExtraError",
     "algo_class",
     "flax_activation",
     "is_sbx",
@@ -57,6 +58,11 @@ OFF_POLICY = frozenset({"sac", *SBX_ALGOS})
 SBX_MISSING = "algo {algo!r} needs the optional dependency sbx-rl: pip install 'towfish[sbx]'"
 
 
+class MissingExtraError(ImportError, ValueError):
+    """An ``sbx_*`` algorithm without ``sbx-rl`` installed: an ImportError that the commands' one-line
+    error handling (which catches ValueError) reports as such."""
+
+
 def is_sbx(algo: str) -> bool:
     """Whether ``algo`` is one of the JAX algorithms of ``sbx``."""
     return algo in SBX_ALGOS
@@ -65,8 +71,8 @@ def is_sbx(algo: str) -> bool:
 def algo_class(algo: str) -> type:
     """The algorithm class of a config's ``algo`` (importing ``sbx`` only for the ``sbx_*`` names).
 
-    Raises ValueError for an unknown name and ImportError (one line, naming the extra) when an
-    ``sbx_*`` algorithm is asked for without ``sbx-rl`` installed.
+    Raises ValueError for an unknown name and :class:`MissingExtraError` (an ImportError and a
+    ValueError, one line naming the extra) when an ``sbx_*`` algorithm is asked for without ``sbx-rl``.
     """
     if algo in SB3_ALGOS:
         import stable_baselines3
@@ -76,7 +82,7 @@ def algo_class(algo: str) -> type:
         try:
             import sbx
         except ImportError:
-            raise ImportError(SBX_MISSING.format(algo=algo)) from None
+            raise MissingExtraError(SBX_MISSING.format(algo=algo)) from None
         return getattr(sbx, SBX_ALGOS[algo])
     raise ValueError(f"algo must be one of {list(ALGOS)}, got {algo!r}")
 

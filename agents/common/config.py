@@ -514,7 +514,7 @@ def parse_config(data: Any, source: str = "<config>") -> TrainConfig:
     try:
         cls = config_class(algo)
     except ImportError as exc:  # an sbx_* algorithm without the extra
-        raise ConfigError(f"{source}: algo: {exc}") from None
+        raise ConfigError(f"{source}: {exc}") from None
     try:
         return cls.model_validate(data)
     except ValidationError as exc:
