@@ -167,6 +167,21 @@ def test_same_seed_same_sbx_run(run, tmp_path):
 
 
 @pytest.mark.slow
+def test_same_seed_same_sbx_run_in_another_process(run, tmp_path):
+    import subprocess
+
+    (tmp_path / "config.yaml").write_text(yaml.safe_dump(_smoke()))
+    command = [sys.executable, "-m", "towfish_agents.training.train", str(tmp_path / "config.yaml")]
+    subprocess.run([*command, "--output", str(tmp_path / "other"), "--no-progress"], check=True, capture_output=True)
+    probe = (0.3 * np.random.default_rng(4).standard_normal((64, 9))).astype(np.float32)
+    ours, theirs = load_trained(run, "final"), load_trained(tmp_path / "other", "final")
+    np.testing.assert_array_equal(theirs.predict(probe)[0], ours.predict(probe)[0])
+    np.testing.assert_array_equal(
+        np.load(tmp_path / "other" / "evaluations.npz")["results"], np.load(run / "evaluations.npz")["results"]
+    )
+
+
+@pytest.mark.slow
 def test_extending_an_sbx_run_reloads_its_replay_buffer(run, tmp_path):
     import shutil
 
@@ -175,3 +190,23 @@ def test_extending_an_sbx_run_reloads_its_replay_buffer(run, tmp_path):
     result = train(cfg, tmp_path / "run", resume=True, progress_bar=False)
     assert result.start_timesteps == 300 and result.model.num_timesteps == 360
     assert result.model.replay_buffer.size() == 360  # the 300 saved transitions came back
+
+
+@pytest.mark.slow  # builds (compiles) a TQC and a CrossQ model
+@pytest.mark.parametrize(("algo", "float64"), [("sbx_tqc", True), ("sbx_crossq", False)])
+def test_float64_actor_of_tqc_and_crossq(algo, float64):
+    from towfish_agents.common.trained import _float64_actor
+    from towfish_agents.training.train import algo_class, sb3_kwargs
+
+    cfg = parse_config(_smoke(algo=algo), "x.yaml")
+    model = algo_class(algo)("MlpPolicy", gym.make("TowFish-v0", speed=3.0), seed=0, **sb3_kwargs(cfg))
+    act = _float64_actor(model)  # TQC: the torch copy of its actor; CrossQ (batch renormalization): None
+    assert (act is not None) == float64
+    if act is not None:
+        import torch
+
+        probe = np.random.default_rng(0).standard_normal((16, 9))
+        theirs = model.predict(probe.astype(np.float32), deterministic=True)[0]
+        with torch.inference_mode():
+            ours = act(torch.from_numpy(probe)).numpy()
+        np.testing.assert_allclose(ours, theirs, atol=1e-5)

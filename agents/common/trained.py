@@ -306,7 +306,7 @@ def _sbx_layers(policy: Any) -> tuple[Any, Any] | None:
         with torch.no_grad():
             layer.weight.copy_(torch.as_tensor(np.asarray(params[f"Dense_{i}"]["kernel"], dtype=np.float64).T))
             layer.bias.copy_(torch.as_tensor(np.asarray(params[f"Dense_{i}"]["bias"], dtype=np.float64)))
-        return layer
+        return layer.requires_grad_(False)
 
     class _Activation(torch.nn.Module):
         def forward(self, x: Any) -> Any:
