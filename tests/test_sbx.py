@@ -96,23 +96,20 @@ def test_a_missing_extra_is_named(monkeypatch, tmp_path, capsys):
     run.mkdir()
     (run / "config.yaml").write_text(yaml.safe_dump({**_smoke(), "normalize": False}))
     (run / "final_model.zip").write_bytes(b"")
-    config_module.config_class.cache_clear()
+    # the SBX classes are built anew (restored after the test); SB3's stay the same classes for other tests
+    for algo in ("sbx_sac", "sbx_tqc", "sbx_crossq"):
+        monkeypatch.delitem(config_module._CONFIG_CLASSES, algo, raising=False)
     monkeypatch.setitem(sys.modules, "sbx", None)  # `import sbx` now raises ImportError
-    try:
-        with pytest.raises(
-            ConfigError, match=r"x.yaml: algo 'sbx_sac' needs the optional dependency sbx-rl: pip install"
-        ):
-            parse_config(_smoke(), "x.yaml")
-        with pytest.raises(ImportError, match=r"towfish\[sbx\]"):
-            load_trained(run)
-        parse_config({**_smoke(), "algo": "sac"}, "x.yaml")  # SB3's algorithms need no sbx
-        out = str(tmp_path / "eval")
-        assert main(["evaluate", "--policy", str(run), "--speed", "3", "--episodes", "1", "--out", out]) == 2
-        assert main(["train", str(run / "config.yaml"), "--output", str(tmp_path / "new")]) == 2
-        errors = capsys.readouterr().err.strip().splitlines()
-        assert len(errors) == 2 and all("pip install 'towfish[sbx]'" in line for line in errors)
-    finally:
-        config_module.config_class.cache_clear()
+    with pytest.raises(ConfigError, match=r"x.yaml: algo 'sbx_sac' needs the optional dependency sbx-rl: pip install"):
+        parse_config(_smoke(), "x.yaml")
+    with pytest.raises(ImportError, match=r"towfish\[sbx\]"):
+        load_trained(run)
+    parse_config({**_smoke(), "algo": "sac"}, "x.yaml")  # SB3's algorithms need no sbx
+    out = str(tmp_path / "eval")
+    assert main(["evaluate", "--policy", str(run), "--speed", "3", "--episodes", "1", "--out", out]) == 2
+    assert main(["train", str(run / "config.yaml"), "--output", str(tmp_path / "new")]) == 2
+    errors = capsys.readouterr().err.strip().splitlines()
+    assert len(errors) == 2 and all("pip install 'towfish[sbx]'" in line for line in errors)
 
 
 def test_zoo_export_refuses_an_sbx_config():

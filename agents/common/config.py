@@ -36,7 +36,6 @@ error messages.
 
 from __future__ import annotations
 
-import functools
 import inspect
 import warnings
 from collections.abc import Mapping
@@ -473,10 +472,16 @@ def algo_config_class(algo: str, algo_cls: type | None = None) -> type[TrainConf
     return cls
 
 
-@functools.cache
+_CONFIG_CLASSES: dict[str, type[TrainConfig]] = {}
+"""The config classes built so far, by algo name (one class per algo for the whole process)."""
+
+
 def config_class(algo: str) -> type[TrainConfig]:
     """The config class of ``algo``, built on first use (ImportError naming the extra for a missing ``sbx``)."""
-    return algo_config_class(algo)
+    cls = _CONFIG_CLASSES.get(algo)
+    if cls is None:
+        cls = _CONFIG_CLASSES[algo] = algo_config_class(algo)
+    return cls
 
 
 class _ConfigClasses(Mapping):
