@@ -19,7 +19,10 @@ a roll, a combined yaw + roll + pitch start, and a cross-current step from the t
 
 Each finished case is kept in ``--cache`` (JSON) as it ends: an interrupted run resumes there. A case's key names
 the MPC's revision (:data:`MPC_REVISION`); rows of earlier revisions stay in the cache and in the table (``--write``
-writes every cached row).
+writes every cached row). J* depends on the episode alone, so it is kept under its own key
+(:func:`jstar_key`: case, speed, steps, ``--fine``; with its actions) and a new MPC revision reuses it (from an
+earlier revision's row if it has none of its own yet); it is solved again, from the controllers' episodes and the
+kept J* actions, only when a controller's J is below it (a better local minimum exists) or when none is kept.
 """
 
 from __future__ import annotations
@@ -55,12 +58,20 @@ CASES = {
     "current0.1": ({"current": 0.1, "current_time": 0.5}, {"initial_yaw_deg": 0.0, "initial_roll_deg": 0.0}),
 }
 """label -> (env kwargs, reset options); every case has ``kick_rate=0`` and ``actuators="all"``."""
-CONTROLLERS = ("mpc", "mpc:current", "lqr3d:all", "lqr3d:all:coupled")
-MPC_REVISION = "path_hold"
+CONTROLLERS = ("mpc", "mpc:current", "mpc:current-economic", "lqr3d:all", "lqr3d:all:coupled")
+MPC_REVISION = "economic"
 """The MPC of the rows this script writes: its relaxed servo paths held to the env's ramp
-(:data:`towfish_env.control.mpc3d.PATH_HOLD`). Rows without a revision in their key are the MPC before it (paths free
-within each period; no ``mpc:current``)."""
-MPC_NAMES = {"mpc": "mpc3d:all", "mpc:current": "mpc3d:all:current"}
+(:data:`towfish_env.control.mpc3d.PATH_HOLD`) and ``mpc:current-economic`` (the terminal cost about the estimated
+current's economic steady state). ``path_hold``: the same without ``mpc:current-economic``; rows without a revision
+in their key are the MPC before the hold (paths free within each period; no ``mpc:current``)."""
+MPC_NAMES = {
+    "mpc": "mpc3d:all",
+    "mpc:current": "mpc3d:all:current",
+    "mpc:current-economic": "mpc3d:all:current-economic",
+}
+JSTAR_FIELDS = ("j_star", "j_nlp", "jstar_cpu_s", "jstar_iter", "j_relax", "gap_relax_pct", "jstar_start",
+                "jstar_starts", "active")  # fmt: skip
+"""The fields of a row that are J*'s (the episode's, not the controllers')."""
 J_STAR_OPTIONS = {"ipopt.max_iter": 300, "ipopt.mu_init": 1e-3, "ipopt.tol": 1e-6}
 """IPOPT for J*: a small initial barrier keeps the iterates near the (feasible) controller episodes it starts from
 (the adaptive barrier strategy wandered off feasibility on the 6-DOF NLP)."""
@@ -84,11 +95,63 @@ def mpc_config(speed: float) -> MPCConfig:
 
 def controller(name: str, speed: float):
     if name in MPC_NAMES:  # the mpc3d spec's policy (its config at each observed speed is mpc_config's)
-        return mpc3d_policy("all", current=name == "mpc:current")
+        return mpc3d_policy("all", current=name.startswith("mpc:current"), economic=name.endswith("-economic"))
     return LQR3DPolicy("all", coupled=name.endswith(":coupled"))
 
 
-def run_case(label: str, speed: float, steps: int, fine: bool) -> dict:
+def jstar_key(label: str, speed: float, steps: int, fine: bool) -> str:
+    """The cache key of an episode's J* (what J* depends on: not the MPC's revision)."""
+    return f"jstar|{label}|{speed}|{steps}|fine={fine}"
+
+
+def cached_jstar(cache: dict, label: str, speed: float, steps: int, fine: bool) -> dict | None:
+    """The kept J* of an episode: its own entry, else the lowest J* of the cached rows of that episode (an earlier
+    revision's, without actions), else None."""
+    key = jstar_key(label, speed, steps, fine)
+    if key in cache:
+        return cache[key]
+    rows = [r for k, r in cache.items() if not k.startswith("jstar|") and k.split("|")[:4] == key.split("|")[1:]]
+    rows = [r for r in rows if math.isfinite(r.get("j_star", math.nan))]
+    if not rows:
+        return None
+    best = min(rows, key=lambda r: r["j_star"])
+    return {f: best[f] for f in JSTAR_FIELDS if f in best}
+
+
+def solve_jstar(label: str, speed: float, steps: int, warm: dict, kept: dict | None = None) -> dict:
+    """J* of an episode from the controllers' episodes ``warm`` (name -> actions) and the ``kept`` J*'s actions:
+    the :data:`JSTAR_FIELDS` and ``actions``; never above ``kept`` (its value is kept when no start beats it).
+    Raises InfeasibleEpisodeError when no start converges."""
+    ep = episode(label, speed, steps)
+    starts = dict(warm)
+    if kept is not None and "actions" in kept:
+        starts["jstar (kept)"] = np.asarray(kept["actions"], float)
+    t0 = time.process_time()
+    opt = solve_model_episode(ep, starts, J_STAR_OPTIONS, n_substeps=J_STAR_SUBSTEPS)
+    out = dict(j_star=opt.j_star, j_nlp=opt.j_nlp, jstar_cpu_s=time.process_time() - t0, jstar_iter=opt.iterations)
+    out.update(j_relax=opt.j_relax, gap_relax_pct=100.0 * opt.gap if opt.gap is not None else math.nan)
+    replays = {k: v for k, v in opt.starts.items() if k.startswith("replay ") and math.isfinite(v)}
+    out["jstar_start"] = min(replays, key=replays.get).removeprefix("replay ")
+    out["jstar_starts"] = "; ".join(f"{k} {v:.6g}" for k, v in opt.starts.items())
+    out["active"] = ", ".join(f"{k} {100 * v:.1f} %" for k, v in opt.active.items() if v > 0) or "-"
+    out["actions"] = np.asarray(opt.actions, float).tolist()
+    if kept is not None and kept["j_star"] < out["j_star"] and "actions" in kept:
+        return {**kept, "jstar_cpu_s": kept.get("jstar_cpu_s", 0.0) + out["jstar_cpu_s"]}
+    return out
+
+
+def save_cache(cache: dict, path: Path) -> None:
+    """Write the cache atomically (a temporary file renamed over it: an interrupted write loses nothing)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(cache, indent=1, default=float))
+    os.replace(tmp, path)
+
+
+def run_case(label: str, speed: float, steps: int, fine: bool, cache: dict | None = None) -> dict:
+    """One grid row: every controller's episode, and J* (kept in ``cache`` under :func:`jstar_key`, reused when no
+    controller beats it)."""
+    cache = {} if cache is None else cache
     ep = episode(label, speed, steps)
     row: dict = {"case": label, "speed": speed, "steps": steps, "mpc_revision": MPC_REVISION, "load": load_average()}
     warm = {}
@@ -101,33 +164,35 @@ def run_case(label: str, speed: float, steps: int, fine: bool) -> dict:
         row[f"stop_hits[{name}]"] = ro.stop_hits
         row[f"failed[{name}]"] = ro.terminated
         if name in MPC_NAMES:
-            tag = "mpc" if name == "mpc" else "mpc_current"
+            tag = name.replace(":", "_").replace("-", "_")
             row[f"{tag}_cpu_s"] = time.process_time() - t0
             row[f"{tag}_solver_failures"] = policy.failures
             row[f"{tag}_iter_median"] = float(np.median(policy.iterations))
         if not ro.terminated:
             warm[name] = ro.actions
-    t0 = time.process_time()
-    try:
-        opt = solve_model_episode(ep, warm, J_STAR_OPTIONS, n_substeps=J_STAR_SUBSTEPS)
-    except InfeasibleEpisodeError as err:  # no start converged within the iteration cap: no J*, said so
-        row.update(j_star=math.nan, j_nlp=math.nan, jstar_cpu_s=time.process_time() - t0, jstar_start=str(err))
-        for name in CONTROLLERS:
-            row[f"J/J*[{name}]"] = math.nan
-        return row
-    row.update(j_star=opt.j_star, j_nlp=opt.j_nlp, jstar_cpu_s=time.process_time() - t0, jstar_iter=opt.iterations)
-    row.update(j_relax=opt.j_relax, gap_relax_pct=100.0 * opt.gap if opt.gap is not None else math.nan)
-    replays = {k: v for k, v in opt.starts.items() if k.startswith("replay ") and math.isfinite(v)}
-    row["jstar_start"] = min(replays, key=replays.get).removeprefix("replay ")
-    row["jstar_starts"] = "; ".join(f"{k} {v:.6g}" for k, v in opt.starts.items())
-    row["active"] = ", ".join(f"{k} {100 * v:.1f} %" for k, v in opt.active.items() if v > 0) or "-"
+    key = jstar_key(label, speed, steps, fine)
+    kept = cached_jstar(cache, label, speed, steps, fine)
+    beaten = kept is not None and any(row[f"J[{n}]"] < kept["j_star"] * (1 - 1e-9) for n in warm)
+    if kept is None or beaten:
+        try:
+            kept = solve_jstar(label, speed, steps, warm, kept)
+        except InfeasibleEpisodeError as err:  # no start converged within the iteration cap: no J*, said so
+            row.update(j_star=math.nan, j_nlp=math.nan, jstar_start=str(err))
+            for name in CONTROLLERS:
+                row[f"J/J*[{name}]"] = math.nan
+            return row
+        cache[key] = kept
+        row["jstar_solved"] = "beaten by a controller: solved again" if beaten else "solved"
+    else:
+        row["jstar_solved"] = "kept"
+    row.update({f: kept[f] for f in JSTAR_FIELDS if f in kept})
     for name in CONTROLLERS:
-        row[f"J/J*[{name}]"] = row[f"J[{name}]"] / opt.j_star
-    row["jstar_below_all"] = all(opt.j_star <= row[f"J[{n}]"] * (1 + 1e-9) for n in CONTROLLERS)
+        row[f"J/J*[{name}]"] = row[f"J[{name}]"] / row["j_star"]
+    row["jstar_below_all"] = all(row["j_star"] <= row[f"J[{n}]"] * (1 + 1e-9) for n in CONTROLLERS)
     if fine:
-        fine_opt = solve_model_episode(ep, {"jstar": opt.actions}, J_STAR_OPTIONS, n_substeps=10)
+        fine_opt = solve_model_episode(ep, {"jstar": kept["actions"]}, J_STAR_OPTIONS, n_substeps=10)
         row["j_star_fine"] = fine_opt.j_star
-        row["fine_rel_diff"] = (fine_opt.j_star - opt.j_star) / opt.j_star
+        row["fine_rel_diff"] = (fine_opt.j_star - row["j_star"]) / row["j_star"]
     return row
 
 
@@ -207,15 +272,14 @@ def main() -> None:
         for label in args.cases:
             key = f"{label}|{speed}|{args.steps}|fine={args.fine}|mpc={MPC_REVISION}"
             if key not in cache:
-                cache[key] = run_case(label, speed, args.steps, args.fine)
-                args.cache.parent.mkdir(parents=True, exist_ok=True)
-                args.cache.write_text(json.dumps(cache, indent=1, default=float))
+                cache[key] = run_case(label, speed, args.steps, args.fine, cache)
+                save_cache(cache, args.cache)
             if args.clairvoyant and "J[mpc:clairvoyant]" not in cache[key]:
                 extra = clairvoyant_mpc(label, speed, args.steps)
                 j_star = cache[key]["j_star"]
                 extra["J/J*[mpc:clairvoyant]"] = extra["J[mpc:clairvoyant]"] / j_star if j_star else math.nan
                 cache[key].update(extra)
-                args.cache.write_text(json.dumps(cache, indent=1, default=float))
+                save_cache(cache, args.cache)
             rows.append(cache[key])
             r = rows[-1]
             print(f"{label} {speed} m/s: J* {r['j_star']:.6g}, J/J* mpc {r['J/J*[mpc]']:.4f} mpc:current "
@@ -227,7 +291,10 @@ def main() -> None:
          *(["--fine"] if args.fine else []), *(["--clairvoyant"] if args.clairvoyant else []), "--write"]
     )  # fmt: skip
     if args.write:  # every cached row (earlier runs and revisions too), this run's marked by its command
-        every = sorted(cache.values(), key=lambda r: (r.get("mpc_revision", ""), r["steps"], -r["speed"], r["case"]))
+        every = sorted(
+            (r for k, r in cache.items() if not k.startswith("jstar|")),
+            key=lambda r: (r.get("mpc_revision", ""), r["steps"], -r["speed"], r["case"]),
+        )
         write_table(every, args.out, command, loads)
         print(f"wrote {args.out}.csv/.md")
     else:

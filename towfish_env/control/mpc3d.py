@@ -6,7 +6,9 @@ to the env's ramp (:data:`PATH_HOLD`), every model step one env period, RK4 sub-
 :class:`~towfish_env.control.mpc.MPCConfig`'s rule, the horizon below, IPOPT's caps MPCConfig's (2 s CPU per solve).
 With ``current=True`` the MPC estimates the cross-current from each period's prediction error (the model's
 disturbance, one Gauss-Newton step per period: an offset-free disturbance estimate) and plans with it held over
-the horizon; without, it plans with no current.
+the horizon; without, it plans with no current. With ``economic`` (``mpc3d:<actuators>:current-economic``) its
+terminal cost is about the economic steady state of that current (the crab the fish can hold, cheapest on the stage
+cost) instead of the trim, which under a current it cannot hold (docs/towfish3d.md).
 """
 
 from __future__ import annotations
@@ -45,14 +47,27 @@ def mpc3d_config(speed: float, params: Any = None) -> MPCConfig:
 
 
 def mpc3d_policy(
-    actuators: str = "all", params: Any = None, limits: Any = None, current: bool = False
+    actuators: str = "all",
+    params: Any = None,
+    limits: Any = None,
+    current: bool = False,
+    economic: bool = False,
+    known_disturbances: Any = None,
 ) -> ModelMPCPolicy:
     """The 6-DOF MPC on ``actuators`` with :func:`mpc3d_config` at each observed speed, named ``mpc3d:<actuators>``
-    (``mpc3d:<actuators>:current`` with ``current``: the cross-current estimated, module docstring)."""
+    (``mpc3d:<actuators>:current`` with ``current``: the cross-current estimated; ``:current-economic`` with
+    ``economic`` too: the terminal cost about the current's economic steady state; module docstring).
+    ``known_disturbances``: the episode's current told in advance (a clairvoyant reference, not a controller;
+    :class:`~towfish_env.control.model_mpc.ModelMPCPolicy`), instead of ``current``'s estimate."""
+    if economic and not current and known_disturbances is None:
+        raise ValueError("economic needs current=True or known_disturbances (the steady state of which current?)")
     params = TOWFISH3D.default_params() if params is None else params
     policy = ModelMPCPolicy(
         TOWFISH3D, actuators, params=params, limits=limits, config=mpc3d_config(3.0, params), servo_path=True,
         config_at=lambda speed: mpc3d_config(speed, params), path_hold=PATH_HOLD, estimate_disturbances=bool(current),
+        economic=economic, known_disturbances=known_disturbances,
     )  # fmt: skip
-    policy.name = f"mpc3d:{actuators}" + (":current" if current else "")
+    policy.name = f"mpc3d:{actuators}" + (":current" if current else "") + ("-economic" if economic and current else "")
+    if known_disturbances is not None:
+        policy.name = f"mpc3d:{actuators}:clairvoyant" + ("-economic" if economic else "")
     return policy

@@ -3,7 +3,20 @@
 :class:`ModelTranscription`) and the nonlinear MPC on it (:mod:`~towfish_env.control.model_mpc.policy`:
 :class:`ModelMPCPolicy`)."""
 
-from towfish_env.control.model_mpc.nlp import ModelProblem, ModelTranscription, period_function
+from towfish_env.control.model_mpc.nlp import (
+    ModelProblem,
+    ModelTranscription,
+    SteadyState,
+    SteadyStateSolver,
+    period_function,
+)
 from towfish_env.control.model_mpc.policy import ModelMPCPolicy
 
-__all__ = ["ModelMPCPolicy", "ModelProblem", "ModelTranscription", "period_function"]
+__all__ = [
+    "ModelMPCPolicy",
+    "ModelProblem",
+    "ModelTranscription",
+    "SteadyState",
+    "SteadyStateSolver",
+    "period_function",
+]

@@ -16,7 +16,9 @@ subject to s_{k+1} = F(s_k, a_k, d_k) (the defects), |a_k| ≤ 1 and each stoppe
 (1 − ``stop_margin``) at every sub-step end (so the optimum stays off the stops, where the rhs is the env's).
 This is the cost the env's reward sums (−Σ r), so an optimum replayed in the env reproduces its objective up
 to the servo's rounded corners (:data:`~towfish_env.physics.casadi_model.SMOOTHING`). An optional terminal
-cost ½ s_Nᵀ S s_N and a first period of its own length turn it into an MPC stage.
+cost ½ s_Nᵀ S s_N and a first period of its own length turn it into an MPC stage; with ``terminal_target`` the
+terminal cost is about a target node given with the initial node, ½ (s_N − s_t)ᵀ S (s_N − s_t) − λᵀ(s_N − s_t), the
+local cost-to-go about a steady state (:class:`SteadyStateSolver`).
 """
 
 from __future__ import annotations
@@ -32,7 +34,7 @@ from towfish_env.control.transcription import DEFAULT_IPOPT, HESSIANS, Solution,
 from towfish_env.models import Model
 from towfish_env.physics.casadi_model import SMOOTHING
 
-__all__ = ["ModelProblem", "ModelTranscription", "period_function"]
+__all__ = ["ModelProblem", "ModelTranscription", "SteadyState", "SteadyStateSolver", "period_function"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -53,6 +55,12 @@ class ModelProblem:
     first_substeps: int | None = None
     terminal: tuple[float, ...] | None = None
     """Row-major weight S of a terminal cost ½ sᵀ S s on the last node (n_node × n_node), or None."""
+    terminal_target: bool = False
+    """The terminal cost about a target node s_t with a linear term, ½ (s_N − s_t)ᵀ S (s_N − s_t) − λᵀ(s_N − s_t),
+    s_t and λ (n_node each) parameters of the NLP after the disturbances (:meth:`ModelTranscription.parameters`).
+    With the economic steady state of the planned disturbance and its multiplier (:class:`SteadyStateSolver`) this is
+    the infinite-horizon cost-to-go from s_N less the steady cost per period, to second order (the rotated cost of
+    economic MPC); with s_t = λ = 0 it is the plain ½ s_Nᵀ S s_N. Needs ``terminal``."""
     stop_margin: float = 1e-3
     servo_path: bool = False
     """The relaxation: the servo angles at the RK4 stage times (every half sub-step) are decision variables within
@@ -94,6 +102,8 @@ class ModelProblem:
             self.first_dt not in (None, self.dt) or self.first_substeps not in (None, self.n_substeps)
         ):
             raise ValueError("servo_path needs every period alike (first_dt and first_substeps None)")
+        if self.terminal_target and self.terminal is None:
+            raise ValueError("terminal_target needs terminal (the weight S of the cost about the target)")
         if self.terminal is not None and len(self.terminal) != self.n_node**2:
             raise ValueError(f"terminal must hold {self.n_node**2} values ({self.n_node}²), got {len(self.terminal)}")
 
@@ -243,8 +253,9 @@ class ModelTranscription:
         """The first period as the env flies it (its servo ramp, its own length and sub-steps)."""
         nodes = ca.MX.sym("nodes", nn, n)
         acts = ca.MX.sym("acts", na, n)
-        par = ca.MX.sym("par", nn + nd * n)
-        dist = ca.reshape(par[nn:], nd, n)
+        n_target = 2 * nn if problem.terminal_target else 0
+        par = ca.MX.sym("par", nn + nd * n + n_target)
+        dist = ca.reshape(par[nn : nn + nd * n], nd, n)
         prev = ca.horzcat(par[:nn], nodes[:, : n - 1])
         paths = ca.MX.sym("paths", problem.n_path, n) if problem.servo_path else None
         moves = None
@@ -264,7 +275,12 @@ class ModelTranscription:
         terminal = 0
         if problem.terminal is not None:
             s_mat = ca.DM(np.asarray(problem.terminal, float).reshape(nn, nn))
-            terminal = 0.5 * ca.bilin(s_mat, nodes[:, n - 1], nodes[:, n - 1])
+            if problem.terminal_target:  # about the target s_t, with the steady state's multiplier λ
+                target, lam = par[nn + nd * n : 2 * nn + nd * n], par[2 * nn + nd * n :]
+                dev = nodes[:, n - 1] - target
+                terminal = 0.5 * ca.bilin(s_mat, dev, dev) - ca.dot(lam, dev)
+            else:
+                terminal = 0.5 * ca.bilin(s_mat, nodes[:, n - 1], nodes[:, n - 1])
             objective = objective + terminal
         self.w = ca.vertcat(ca.vec(nodes), ca.vec(acts), *([ca.vec(paths)] if paths is not None else []))
         self.g = ca.vertcat(defects, stopped, *([ca.vec(moves)] if moves is not None else []))
@@ -339,10 +355,20 @@ class ModelTranscription:
                 acts[:, problem.cols.index(c)] = np.clip(nodes[1:, problem.model.n_state + i] / top, -1.0, 1.0)
         return nodes, acts
 
-    def parameters(self, node0: np.ndarray, dist: np.ndarray | None = None) -> np.ndarray:
-        n, nd = self.problem.n_steps, self.problem.model.disturbances.size
+    def parameters(
+        self, node0: np.ndarray, dist: np.ndarray | None = None, target: tuple[np.ndarray, np.ndarray] | None = None
+    ) -> np.ndarray:
+        """The NLP's parameters: the initial node, the disturbances (N, n_dist) (default 0) and, with
+        ``terminal_target``, the target node s_t and multiplier λ of the terminal cost (default 0, 0)."""
+        n, nd, nn = self.problem.n_steps, self.problem.model.disturbances.size, self.problem.n_node
         dist = np.zeros((n, nd)) if dist is None else np.asarray(dist, float).reshape(n, nd)
-        return np.concatenate([np.asarray(node0, float), dist.reshape(-1)])
+        parts = [np.asarray(node0, float), dist.reshape(-1)]
+        if self.problem.terminal_target:
+            s_t, lam = (np.zeros(nn), np.zeros(nn)) if target is None else target
+            parts += [np.asarray(s_t, float).reshape(nn), np.asarray(lam, float).reshape(nn)]
+        elif target is not None:
+            raise ValueError("target needs a problem with terminal_target")
+        return np.concatenate(parts)
 
     def violations(self, w: np.ndarray, par: np.ndarray) -> dict[str, float]:
         gval = np.array(self._g_fn(w, par)).ravel()
@@ -367,9 +393,64 @@ class ModelTranscription:
         dist: np.ndarray | None = None,
         lam_w0: np.ndarray | None = None,
         lam_g0: np.ndarray | None = None,
+        target: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> Solution:
-        """Solve from node ``node0`` = [x̃0, δ0] and guess ``w0``; ``dist`` (N, n_dist) the known disturbances."""
-        par = self.parameters(node0, dist)
+        """Solve from node ``node0`` = [x̃0, δ0] and guess ``w0``; ``dist`` (N, n_dist) the known disturbances;
+        ``target`` (s_t, λ) of a ``terminal_target`` problem."""
+        par = self.parameters(node0, dist, target)
         fields = solve_nlp(self, par, w0, lam_w0, lam_g0)
         nodes, acts = self.unpack(fields["w"], node0)
         return Solution(nodes=nodes, actions=acts, fins=None, **fields)
+
+
+@dataclasses.dataclass
+class SteadyState:
+    """The economic steady state of a period map under a constant disturbance (:class:`SteadyStateSolver`)."""
+
+    node: np.ndarray
+    """s_s = [x̃_s, δ_s] (n_node,): F(s_s, a_s, d) = s_s."""
+    action: np.ndarray
+    """a_s (n_act,), env actions (the servo columns the commands that hold δ_s)."""
+    multiplier: np.ndarray
+    """λ (n_node,) of s − F(s, a, d) = 0 at the minimum (CasADi's sign: the Lagrangian ℓ + λᵀ(s − F))."""
+    cost: float
+    """ℓ(s_s, a_s): the cost per period of holding it."""
+    success: bool
+
+
+class SteadyStateSolver:
+    """The steady state cheapest on the stage cost under a constant disturbance d: min over (s, a) of ℓ(s, a) (the
+    ``period``'s cost) s.t. s = F(s, a, d) (its s_next: the servo ramp, whose node holds the applied angles, so δ_s
+    is the servo command), |a| ≤ 1 and the stops within (1 − stop_margin) — the optimal steady-state target of Rao &
+    Rawlings (J. Process Control 9, 1999). Its multiplier λ makes the rotated stage cost
+    ℓ(s, a) − ℓ_s + λᵀ(s − F(s, a, d)) stationary at (s_s, a_s), and Σ_k ℓ = Σ_k (rotated) + N ℓ_s + λᵀ(s_0 − s_N):
+    so the cost-to-go from s_N is, to second order, N ℓ_s − λᵀ(s_N − s_s) + ½ (s_N − s_s)ᵀ P (s_N − s_s) (P the
+    rotated problem's Riccati matrix; the trim's to first order in d), the terminal cost of a ``terminal_target``
+    problem. ``period``: a :func:`period_function` of the env's ramp (no ``servo_path``)."""
+
+    def __init__(self, period: ca.Function, problem: ModelProblem, solver_options: dict | None = None) -> None:
+        nn, na, nd = problem.n_node, problem.n_act, problem.model.disturbances.size
+        s, a, d = ca.SX.sym("s", nn), ca.SX.sym("a", na), ca.SX.sym("d", nd)
+        s_next, cost, stopped = period(s, a, d)[:3]
+        opts = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-12, "ipopt.max_iter": 200}
+        opts.update(solver_options or {})
+        nlp = {"x": ca.vertcat(s, a), "p": d, "f": cost, "g": ca.vertcat(s - s_next, stopped)}
+        self.solver = ca.nlpsol("steady_state", "ipopt", nlp, opts)
+        self.n_node, self.n_act, self.n_dist = nn, na, nd
+        bounds = [b * (1.0 - problem.stop_margin) for b in problem.model.stops(problem.limits).values()]
+        stop_hi = np.tile(bounds, stopped.numel() // len(bounds)) if bounds else np.zeros(0)
+        self._lbg, self._ubg = np.concatenate([np.zeros(nn), -stop_hi]), np.concatenate([np.zeros(nn), stop_hi])
+        self._ubx = np.concatenate([np.full(nn, np.inf), np.ones(na)])
+
+    def __call__(self, dist: np.ndarray, guess: SteadyState | None = None) -> SteadyState:
+        """The steady state under ``dist`` (n_dist,), from ``guess`` (a previous one; default the trim)."""
+        d = np.asarray(dist, float).reshape(self.n_dist)
+        nn = self.n_node
+        kwargs = dict(p=d, lbx=-self._ubx, ubx=self._ubx, lbg=self._lbg, ubg=self._ubg, x0=np.zeros(nn + self.n_act))
+        if guess is not None:
+            kwargs["x0"] = np.concatenate([guess.node, guess.action])
+            kwargs["lam_g0"] = np.concatenate([guess.multiplier, np.zeros(len(self._lbg) - nn)])
+        res = self.solver(**kwargs)
+        z, lam = np.array(res["x"]).ravel(), np.array(res["lam_g"]).ravel()
+        ok = bool(self.solver.stats().get("success", False))
+        return SteadyState(z[:nn], z[nn:], lam[:nn], float(res["f"]), ok)

@@ -8,7 +8,9 @@ unconstrained cost-to-go of the same cost), warm-started from its previous plan;
 relaxation its paths are held to the env's ramp (:attr:`ModelProblem.path_hold`), so that the plan's first period is
 one the env flies. With ``estimate_disturbances`` it estimates the model's disturbances (TowFish3D's cross-current)
 from each period's prediction error and plans with the estimate held over the horizon (an offset-free disturbance
-estimate; the memory per episode travels in SB3's recurrent ``state``).
+estimate; the memory per episode travels in SB3's recurrent ``state``). With ``economic`` the terminal cost is
+about the economic steady state of the disturbance the plan ends with (:class:`~towfish_env.control.model_mpc.nlp.
+SteadyStateSolver`) instead of the trim.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ import casadi as ca
 import numpy as np
 
 from towfish_env.control.lqr_design import lqr_design
-from towfish_env.control.model_mpc.nlp import ModelProblem, ModelTranscription
+from towfish_env.control.model_mpc.nlp import ModelProblem, ModelTranscription, SteadyState, SteadyStateSolver
 from towfish_env.models import Model
 
 __all__ = ["ModelMPCPolicy"]
@@ -37,7 +39,12 @@ class ModelMPCPolicy:
     :func:`towfish_env.control.mpc3d.mpc3d_config`); the env period and warm-start match stay ``config``'s.
     ``path_hold``: :attr:`ModelProblem.path_hold` of the relaxation (``servo_path``). ``estimate_disturbances``:
     plan with d̂, the disturbance estimate of :meth:`_estimate` (0 at an episode's start), held over the horizon;
-    the policy is then ``stateful`` (:meth:`predict`)."""
+    the policy is then ``stateful`` (:meth:`predict`). ``economic``: the terminal cost about the economic steady state
+    s_s(d) of the disturbance d of the plan's last period, ½ (s_N − s_s)ᵀ S (s_N − s_s) − λᵀ(s_N − s_s) with its
+    multiplier λ (:class:`~towfish_env.control.model_mpc.nlp.SteadyStateSolver`; the cost-to-go of the stage cost
+    less its steady rate), instead of ½ s_Nᵀ S s_N about the trim, which a disturbance may make unreachable
+    (with d = 0 the two are the same: s_s = λ = 0). ``servo_path_at``: ``speed -> bool``, the relaxation or the
+    env problem per speed (default ``servo_path`` everywhere)."""
 
     def __init__(
         self,
@@ -54,6 +61,8 @@ class ModelMPCPolicy:
         path_hold: float = 0.0,
         estimate_disturbances: bool = False,
         known_disturbances: np.ndarray | None = None,
+        economic: bool = False,
+        servo_path_at: Any = None,
     ) -> None:
         from towfish_env.control.mpc import MPCConfig
 
@@ -69,6 +78,12 @@ class ModelMPCPolicy:
         self.config_at = config_at
         self.servo_path = bool(servo_path)
         self.path_hold = float(path_hold)
+        self.servo_path_at = servo_path_at
+        self.economic = bool(economic)
+        self._steady: dict[float, SteadyState] = {}
+        """speed -> the last economic steady state (the next one's warm start)."""
+        self.targets: list[SteadyState] = []
+        """The economic steady state each step's plan ended about (``economic``)."""
         self.estimate_disturbances = bool(estimate_disturbances)
         self.stateful = self.estimate_disturbances
         self.known_disturbances = None
@@ -89,6 +104,7 @@ class ModelMPCPolicy:
         self._previous: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         """speed -> (node, env action, disturbance estimate) of the last step: the estimator's memory."""
         self._dist_jacobians: dict[float, ca.Function] = {}
+        self._steady_solvers: dict[float, SteadyStateSolver] = {}
         self.estimates: list[np.ndarray] = []
         """The disturbance estimate each step's plan used (``estimate_disturbances``)."""
         self.model = model
@@ -116,6 +132,10 @@ class ModelMPCPolicy:
         """The :class:`~towfish_env.control.mpc.MPCConfig` of the horizon problem at ``speed``."""
         return self.config if self.config_at is None else self.config_at(speed)
 
+    def servo_path_for(self, speed: float) -> bool:
+        """Whether the horizon problem at ``speed`` is the servo-path relaxation (else the env problem)."""
+        return self.servo_path if self.servo_path_at is None else bool(self.servo_path_at(speed))
+
     def problem(self, speed: float) -> ModelProblem:
         """The horizon problem at ``speed`` (m/s)."""
         import types
@@ -128,19 +148,36 @@ class ModelMPCPolicy:
         s_mat[: m.n_state, : m.n_state] = design.riccati
         dt, n_sub = cfg.model_period(scale, speed), cfg.later_substeps(scale, speed)
         alike = dt == cfg.dt and n_sub == cfg.n_substeps
+        relaxed = self.servo_path_for(speed)
         return ModelProblem(
             m, self.params, self.limits, speed, cfg.horizon_at(scale, speed), self.actuators, dt=dt,
             n_substeps=n_sub, first_dt=None if alike else cfg.dt, first_substeps=None if alike else cfg.n_substeps,
             terminal=tuple(s_mat.ravel().tolist()) if cfg.terminal_cost else None, stop_margin=cfg.rail_margin,
-            servo_path=self.servo_path, path_hold=self.path_hold if self.servo_path else 0.0,
+            servo_path=relaxed, path_hold=self.path_hold if relaxed else 0.0,
+            terminal_target=self.economic and cfg.terminal_cost,
         )  # fmt: skip
 
     def _transcription(self, speed: float) -> tuple[ModelTranscription, np.ndarray]:
         if speed not in self._problems:
             problem, cfg = self.problem(speed), self.config_for(speed)
             design = lqr_design(self.params, speed, self.actuators, dt=cfg.dt, model=self.model)
-            self._problems[speed] = (ModelTranscription(problem, cfg.solver_options()), design.gain)
+            tr = ModelTranscription(problem, cfg.solver_options())
+            if problem.terminal_target:
+                self._steady_solvers[speed] = SteadyStateSolver(tr.ramp_step, problem)
+            self._problems[speed] = (tr, design.gain)
         return self._problems[speed]
+
+    def steady_state(self, speed: float, dist: np.ndarray) -> SteadyState:
+        """The economic steady state under the constant disturbance ``dist`` at ``speed`` (warm-started from the
+        last one; ``economic`` only)."""
+        speed = round(float(speed), 4)
+        self._transcription(speed)
+        if speed not in self._steady_solvers:
+            raise ValueError("steady_state needs economic=True (and the config's terminal cost)")
+        st = self._steady_solvers[speed](dist, self._steady.get(speed))
+        if st.success:
+            self._steady[speed] = st
+        return st
 
     def _cold_guess(self, tr: ModelTranscription, gain: np.ndarray, node0: np.ndarray, dist: np.ndarray) -> np.ndarray:
         """The clipped LQR simulated on the NLP's own periods (with the disturbances ``dist``, (n_dist,))."""
@@ -189,6 +226,12 @@ class ModelMPCPolicy:
             rows = np.minimum(self._step + np.arange(tr.problem.n_steps), len(self.known_disturbances) - 1)
             dist = self.known_disturbances[rows]
             self._step += 1
+        target = None
+        if tr.problem.terminal_target:  # about the steady state of the disturbance the plan ends with
+            st = self.steady_state(speed, dist[-1])
+            self.targets.append(st)
+            nn = tr.problem.n_node
+            target = (st.node, st.multiplier) if st.success else (np.zeros(nn), np.zeros(nn))
         plan = self._plans.get(speed)
         lam_w = lam_g = None
         if plan is not None and np.max(np.abs(plan[0][1] - node0)) < self.config.warm_match:
@@ -199,7 +242,7 @@ class ModelMPCPolicy:
         else:
             w0 = self._cold_guess(tr, gain, node0, d_hat)
         t0, c0 = time.perf_counter(), time.thread_time()
-        sol = tr.solve(node0, w0, dist, lam_w, lam_g)
+        sol = tr.solve(node0, w0, dist, lam_w, lam_g, target)
         self.solve_times.append(time.perf_counter() - t0)
         self.solve_cpu.append(time.thread_time() - c0)
         self.iterations.append(sol.iterations)
@@ -230,6 +273,7 @@ class ModelMPCPolicy:
         if np.any(starts):
             self._plans.clear()
             self._previous.clear()
+            self._steady.clear()
             self._step = 0
         memory = None
         if self.stateful and state is not None:
@@ -258,6 +302,7 @@ class ModelMPCPolicy:
         episodes)."""
         self._plans.clear()
         self._previous.clear()
+        self._steady.clear()
         self._step = 0
 
     def reset_stats(self) -> None:
@@ -268,3 +313,4 @@ class ModelMPCPolicy:
         self.failures = 0
         self.failure_status.clear()
         self.estimates.clear()
+        self.targets.clear()
