@@ -88,3 +88,16 @@ def test_from_the_steady_state_the_economic_mpc_holds_it_and_the_trim_terminal_m
     np.testing.assert_allclose(action, st.action, atol=1e-5)
     _, drift_trim, _ = plans[False]
     assert drift_trim > 100 * max(drift, 1e-6)
+
+
+def test_the_current_economic_spec_is_the_estimating_mpc_with_the_economic_terminal_cost() -> None:
+    from towfish_agents.evaluation.controllers import make_mpc3d
+    from towfish_agents.evaluation.specs import resolve_policy
+
+    policy = resolve_policy("mpc3d:all:current-economic")
+    assert policy.name == "mpc3d:all:current-economic" and policy.economic and policy.estimate_disturbances
+    assert policy.problem(3.0).terminal_target
+    plain = resolve_policy("mpc3d:all:current")
+    assert not plain.economic and not plain.problem(3.0).terminal_target and plain.name == "mpc3d:all:current"
+    with pytest.raises(ValueError, match="current-economic"):
+        make_mpc3d("all", "economic")
