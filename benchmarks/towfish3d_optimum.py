@@ -37,9 +37,8 @@ from pathlib import Path
 
 import numpy as np
 
-from towfish_env.control.model_mpc import ModelMPCPolicy
 from towfish_env.control.mpc import MPCConfig
-from towfish_env.control.mpc3d import PATH_HOLD, mpc3d_config, mpc3d_policy
+from towfish_env.control.mpc3d import mpc3d_config, mpc3d_policy
 from towfish_env.control.optimum import (
     Episode,
     InfeasibleEpisodeError,
@@ -198,22 +197,21 @@ def run_case(label: str, speed: float, steps: int, fine: bool, cache: dict | Non
 
 def clairvoyant_mpc(label: str, speed: float, steps: int) -> dict:
     """The MPC told the episode's cross-current in advance (``known_disturbances``: J*'s knowledge, not a
-    controller): J and CPU, to split J*'s lead over ``mpc:current`` into knowing the future and the rest."""
+    controller), with the terminal cost about the trim (``mpc:clairvoyant``) and about the current's economic steady
+    state (``mpc:clairvoyant-economic``): J and CPU, to split J*'s lead over ``mpc:current`` into knowing the future
+    and the rest."""
     ep = episode(label, speed, steps)
     _, _, dist = model_problem(ep, J_STAR_SUBSTEPS)
-    policy = ModelMPCPolicy(
-        TOWFISH3D, "all", config=mpc_config(speed), servo_path=True, config_at=mpc_config, path_hold=PATH_HOLD,
-        known_disturbances=np.asarray(dist, float).reshape(steps, -1),
-    )  # fmt: skip
-    t0 = time.process_time()
-    ro = model_rollout(ep, policy)
-    cpu = time.process_time() - t0
-    print(f"  {label} {speed} m/s mpc:clairvoyant: J {ro.cost:.6g} ({cpu:.0f} s CPU)", flush=True)
-    return {
-        "J[mpc:clairvoyant]": ro.cost,
-        "mpc_clairvoyant_cpu_s": cpu,
-        "mpc_clairvoyant_solver_failures": policy.failures,
-    }
+    out = {}
+    for name, economic in (("mpc:clairvoyant", False), ("mpc:clairvoyant-economic", True)):
+        policy = mpc3d_policy("all", economic=economic, known_disturbances=np.asarray(dist, float).reshape(steps, -1))
+        t0 = time.process_time()
+        ro = model_rollout(ep, policy)
+        cpu = time.process_time() - t0
+        print(f"  {label} {speed} m/s {name}: J {ro.cost:.6g} ({cpu:.0f} s CPU)", flush=True)
+        tag = name.replace(":", "_").replace("-", "_")
+        out.update({f"J[{name}]": ro.cost, f"{tag}_cpu_s": cpu, f"{tag}_solver_failures": policy.failures})
+    return out
 
 
 def write_table(rows: list[dict], out: Path, command: str, loads: list[str]) -> None:
@@ -224,9 +222,11 @@ def write_table(rows: list[dict], out: Path, command: str, loads: list[str]) -> 
         writer.writeheader()
         writer.writerows(rows)
     cols = ["case", "speed", "steps", "mpc_revision", "j_star", "j_nlp", "j_relax", "gap_relax_pct", "J/J*[mpc]",
-            "J/J*[mpc:current]", "J/J*[mpc:clairvoyant]", "J/J*[lqr3d:all]", "J/J*[lqr3d:all:coupled]",
-            "jstar_below_all", "jstar_start", "active", "mpc_solver_failures", "mpc_current_solver_failures",
-            "mpc_cpu_s", "mpc_current_cpu_s", "mpc_clairvoyant_cpu_s", "jstar_cpu_s", "load"]  # fmt: skip
+            "J/J*[mpc:current]", "J/J*[mpc:current-economic]", "J/J*[mpc:clairvoyant]",
+            "J/J*[mpc:clairvoyant-economic]", "J/J*[lqr3d:all]", "J/J*[lqr3d:all:coupled]", "jstar_below_all",
+            "jstar_solved", "jstar_start", "active", "mpc_solver_failures", "mpc_current_solver_failures",
+            "mpc_current_economic_solver_failures", "mpc_cpu_s", "mpc_current_cpu_s", "mpc_current_economic_cpu_s",
+            "mpc_clairvoyant_cpu_s", "jstar_cpu_s", "load"]  # fmt: skip
     if any("fine_rel_diff" in r for r in rows):
         cols.insert(8, "fine_rel_diff")
 
@@ -238,7 +238,10 @@ def write_table(rows: list[dict], out: Path, command: str, loads: list[str]) -> 
     lines = [f"Command: `{command}`", "", f"Load average (`uptime`) of this run, start / end: {loads[0]} / {loads[1]}"]
     lines += ["(a case read from the cache keeps its own in the csv's `load`, where recorded; CPU: the process's)"]
     lines += ["", "Every case of the cache, from this and earlier runs; `mpc_revision` empty: the MPC before its servo "
-              "paths were held to the env's ramp (free within each period), and no `mpc:current`."]  # fmt: skip
+              "paths were held to the env's ramp (free within each period), and no `mpc:current`; `path_hold`: held, "
+              "the relaxation at every speed; `economic`: adds `mpc:current-economic` (and the clairvoyant MPC's "
+              "economic form), and the MPC solves the env problem below 1 m/s. J* is the episode's, kept across "
+              "revisions (`jstar_solved`)."]  # fmt: skip
     lines += [""]
     lines += ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     lines += ["| " + " | ".join(fmt(r.get(c, "")) for c in cols) + " |" for r in rows]
@@ -277,7 +280,8 @@ def main() -> None:
             if args.clairvoyant and "J[mpc:clairvoyant]" not in cache[key]:
                 extra = clairvoyant_mpc(label, speed, args.steps)
                 j_star = cache[key]["j_star"]
-                extra["J/J*[mpc:clairvoyant]"] = extra["J[mpc:clairvoyant]"] / j_star if j_star else math.nan
+                for name in ("mpc:clairvoyant", "mpc:clairvoyant-economic"):
+                    extra[f"J/J*[{name}]"] = extra[f"J[{name}]"] / j_star if j_star else math.nan
                 cache[key].update(extra)
                 save_cache(cache, args.cache)
             rows.append(cache[key])

@@ -11,7 +11,7 @@ import pytest
 from towfish_agents.evaluation.controllers import kind_of, lookup, make_mpc3d
 from towfish_agents.evaluation.specs import resolve_policy
 from towfish_env.control.model_mpc import ModelMPCPolicy
-from towfish_env.control.mpc3d import mpc3d_config
+from towfish_env.control.mpc3d import ENV_PROBLEM_BELOW, mpc3d_config
 from towfish_env.models.towfish3d import TOWFISH3D
 
 
@@ -30,7 +30,7 @@ def test_mpc3d_spec_resolves_with_the_benchmark_settings() -> None:
         assert (cfg.horizon, cfg.n_substeps, cfg.model_substeps) == (horizon, n_sub, n_sub)
         problem = policy.problem(speed)
         assert (problem.n_steps, problem.n_substeps, problem.dt, problem.first_dt) == (horizon, n_sub, 0.1, None)
-        assert problem.servo_path
+        assert problem.servo_path == (speed >= ENV_PROBLEM_BELOW)  # the env problem at low speed
 
 
 def test_mpc3d_refuses_bad_fields_and_the_towfish_suites() -> None:

@@ -1,8 +1,9 @@
 """The nonlinear MPC of TowFish3D-v0: :class:`~towfish_env.control.model_mpc.ModelMPCPolicy` on the 6-DOF model.
 
 The settings of ``benchmarks/towfish3d_optimum.py``'s grid (docs/towfish3d.md, "The MPC and J* through the model
-interface") and of the ``mpc3d[:<actuators>[:current]]`` policy spec: the servo-path relaxation with its paths held
-to the env's ramp (:data:`PATH_HOLD`), every model step one env period, RK4 sub-steps by
+interface") and of the ``mpc3d[:<actuators>[:current[-economic]]]`` policy spec: the servo-path relaxation with its
+paths held to the env's ramp (:data:`PATH_HOLD`) at :data:`ENV_PROBLEM_BELOW` m/s and above, the env problem (the
+servo ramp itself) below, every model step one env period, RK4 sub-steps by
 :class:`~towfish_env.control.mpc.MPCConfig`'s rule, the horizon below, IPOPT's caps MPCConfig's (2 s CPU per solve).
 With ``current=True`` the MPC estimates the cross-current from each period's prediction error (the model's
 disturbance, one Gauss-Newton step per period: an offset-free disturbance estimate) and plans with it held over
@@ -20,7 +21,7 @@ from towfish_env.control.model_mpc import ModelMPCPolicy
 from towfish_env.control.mpc import MPCConfig
 from towfish_env.models.towfish3d import TOWFISH3D
 
-__all__ = ["MPC_HORIZON_S", "PATH_HOLD", "mpc3d_config", "mpc3d_policy"]
+__all__ = ["ENV_PROBLEM_BELOW", "MPC_HORIZON_S", "PATH_HOLD", "mpc3d_config", "mpc3d_policy", "relaxed_at"]
 
 MPC_HORIZON_S = 1.5
 """The 6-DOF MPC's horizon (s) at 3 m/s (15 periods); at lower speeds it grows as l/V̄ within the 40-sub-step budget."""
@@ -33,6 +34,17 @@ and on the 3-s cross-current step at 3 m/s its J was 1.30× the LQR's (5.24; wit
 Larger holds also tax the env's own ramp (its stage angles are not its end angle while it slews): on the 3-s
 attitude start at 3 m/s J was 99.0 at 0, 98.7 at 1, 98.6 at 10 and 102.9 at 100 (the env problem 157, its solves
 stalling at IPOPT's CPU cap)."""
+
+ENV_PROBLEM_BELOW = 1.0
+"""Speed (m/s) below which the MPC solves the env problem (the servo ramp, ``servo_path=False``) instead of the
+relaxation. At 0.5 m/s the env problem converges (median 2 IPOPT iterations, no solve at the CPU cap) and on the
+15-s attitude start costs J 37.84 against the held relaxation's 38.30 (the LQR 38.04); at 3 m/s its solves stall
+at IPOPT's CPU cap (J 157 against 98.6 on the 3-s attitude start). Between the two speeds not measured."""
+
+
+def relaxed_at(speed: float) -> bool:
+    """Whether the MPC at ``speed`` (m/s) solves the servo-path relaxation (else the env problem)."""
+    return speed >= ENV_PROBLEM_BELOW
 
 
 def mpc3d_config(speed: float, params: Any = None) -> MPCConfig:
@@ -65,7 +77,7 @@ def mpc3d_policy(
     policy = ModelMPCPolicy(
         TOWFISH3D, actuators, params=params, limits=limits, config=mpc3d_config(3.0, params), servo_path=True,
         config_at=lambda speed: mpc3d_config(speed, params), path_hold=PATH_HOLD, estimate_disturbances=bool(current),
-        economic=economic, known_disturbances=known_disturbances,
+        economic=economic, known_disturbances=known_disturbances, servo_path_at=relaxed_at,
     )  # fmt: skip
     policy.name = f"mpc3d:{actuators}" + (":current" if current else "") + ("-economic" if economic and current else "")
     if known_disturbances is not None:
