@@ -57,17 +57,16 @@ CASES = {
     "current0.1": ({"current": 0.1, "current_time": 0.5}, {"initial_yaw_deg": 0.0, "initial_roll_deg": 0.0}),
 }
 """label -> (env kwargs, reset options); every case has ``kick_rate=0`` and ``actuators="all"``."""
-CONTROLLERS = ("mpc", "mpc:current", "mpc:current-economic", "lqr3d:all", "lqr3d:all:coupled")
-MPC_REVISION = "economic"
-"""The MPC of the rows this script writes: its relaxed servo paths held to the env's ramp
-(:data:`towfish_env.control.mpc3d.PATH_HOLD`) and ``mpc:current-economic`` (the terminal cost about the estimated
-current's economic steady state). ``path_hold``: the same without ``mpc:current-economic``; rows without a revision
-in their key are the MPC before the hold (paths free within each period; no ``mpc:current``)."""
-MPC_NAMES = {
-    "mpc": "mpc3d:all",
-    "mpc:current": "mpc3d:all:current",
-    "mpc:current-economic": "mpc3d:all:current-economic",
-}
+CONTROLLERS = ("mpc", "mpc:current", "lqr3d:all", "lqr3d:all:coupled")
+MPC_REVISION = "env_problem_low_speed"
+"""The MPC of the rows this script writes: below :data:`towfish_env.control.mpc3d.ENV_PROBLEM_BELOW` (1 m/s) it
+solves the env problem, above it the servo-path relaxation with its paths held to the env's ramp; the clairvoyant
+references also told the episode's end (``mpc:clairvoyant-end``). ``economic``: the MPC at its own revision with
+``mpc:current-economic`` (``mpc3d_policy(current=True, economic="rotated")``) and its clairvoyant form; not kept (it
+gained 0.2 % of J* at 3 m/s over 10 s and lost much at 0.5 m/s). ``path_hold``: the relaxation, held, at every
+speed; rows without a revision in their key are the MPC before the hold (paths free within each period; no
+``mpc:current``)."""
+MPC_NAMES = {"mpc": "mpc3d:all", "mpc:current": "mpc3d:all:current"}
 JSTAR_FIELDS = ("j_star", "j_nlp", "jstar_cpu_s", "jstar_iter", "j_relax", "gap_relax_pct", "jstar_start",
                 "jstar_starts", "active")  # fmt: skip
 """The fields of a row that are J*'s (the episode's, not the controllers')."""
@@ -94,7 +93,7 @@ def mpc_config(speed: float) -> MPCConfig:
 
 def controller(name: str, speed: float):
     if name in MPC_NAMES:  # the mpc3d spec's policy (its config at each observed speed is mpc_config's)
-        return mpc3d_policy("all", current=name.startswith("mpc:current"), economic=name.endswith("-economic"))
+        return mpc3d_policy("all", current=name == "mpc:current")
     return LQR3DPolicy("all", coupled=name.endswith(":coupled"))
 
 
@@ -197,14 +196,15 @@ def run_case(label: str, speed: float, steps: int, fine: bool, cache: dict | Non
 
 def clairvoyant_mpc(label: str, speed: float, steps: int) -> dict:
     """The MPC told the episode's cross-current in advance (``known_disturbances``: J*'s knowledge, not a
-    controller), with the terminal cost about the trim (``mpc:clairvoyant``) and about the current's economic steady
-    state (``mpc:clairvoyant-economic``): J and CPU, to split J*'s lead over ``mpc:current`` into knowing the future
-    and the rest."""
+    controller), ``mpc:clairvoyant``, and told the episode's end too (``episode_steps``: the periods past it cost
+    nothing, nor does its end), ``mpc:clairvoyant-end``: J and CPU, to split J*'s lead over ``mpc:current`` into
+    knowing the current before it comes, knowing the end, and the MPC itself."""
     ep = episode(label, speed, steps)
     _, _, dist = model_problem(ep, J_STAR_SUBSTEPS)
     out = {}
-    for name, economic in (("mpc:clairvoyant", False), ("mpc:clairvoyant-economic", True)):
-        policy = mpc3d_policy("all", economic=economic, known_disturbances=np.asarray(dist, float).reshape(steps, -1))
+    for name, end in (("mpc:clairvoyant", None), ("mpc:clairvoyant-end", steps)):
+        known = np.asarray(dist, float).reshape(steps, -1)
+        policy = mpc3d_policy("all", known_disturbances=known, episode_steps=end)
         t0 = time.process_time()
         ro = model_rollout(ep, policy)
         cpu = time.process_time() - t0
@@ -222,11 +222,10 @@ def write_table(rows: list[dict], out: Path, command: str, loads: list[str]) -> 
         writer.writeheader()
         writer.writerows(rows)
     cols = ["case", "speed", "steps", "mpc_revision", "j_star", "j_nlp", "j_relax", "gap_relax_pct", "J/J*[mpc]",
-            "J/J*[mpc:current]", "J/J*[mpc:current-economic]", "J/J*[mpc:clairvoyant]",
-            "J/J*[mpc:clairvoyant-economic]", "J/J*[lqr3d:all]", "J/J*[lqr3d:all:coupled]", "jstar_below_all",
-            "jstar_solved", "jstar_start", "active", "mpc_solver_failures", "mpc_current_solver_failures",
-            "mpc_current_economic_solver_failures", "mpc_cpu_s", "mpc_current_cpu_s", "mpc_current_economic_cpu_s",
-            "mpc_clairvoyant_cpu_s", "jstar_cpu_s", "load"]  # fmt: skip
+            "J/J*[mpc:current]", "J/J*[mpc:clairvoyant]", "J/J*[mpc:clairvoyant-end]", "J/J*[lqr3d:all]",
+            "J/J*[lqr3d:all:coupled]", "jstar_below_all", "jstar_solved", "jstar_start", "active",
+            "mpc_solver_failures", "mpc_current_solver_failures", "mpc_cpu_s", "mpc_current_cpu_s",
+            "mpc_clairvoyant_cpu_s", "mpc_clairvoyant_end_cpu_s", "jstar_cpu_s", "load"]  # fmt: skip
     if any("fine_rel_diff" in r for r in rows):
         cols.insert(8, "fine_rel_diff")
 
@@ -239,9 +238,9 @@ def write_table(rows: list[dict], out: Path, command: str, loads: list[str]) -> 
     lines += ["(a case read from the cache keeps its own in the csv's `load`, where recorded; CPU: the process's)"]
     lines += ["", "Every case of the cache, from this and earlier runs; `mpc_revision` empty: the MPC before its servo "
               "paths were held to the env's ramp (free within each period), and no `mpc:current`; `path_hold`: held, "
-              "the relaxation at every speed; `economic`: adds `mpc:current-economic` (and the clairvoyant MPC's "
-              "economic form), and the MPC solves the env problem below 1 m/s. J* is the episode's, kept across "
-              "revisions (`jstar_solved`)."]  # fmt: skip
+              "the relaxation at every speed; `economic`: the env problem below 1 m/s, and `mpc:current-economic` "
+              "(not kept); `env_problem_low_speed`: the env problem below 1 m/s, the clairvoyant MPC also told the "
+              "episode's end. J* is the episode's, kept across revisions (`jstar_solved`)."]  # fmt: skip
     lines += [""]
     lines += ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     lines += ["| " + " | ".join(fmt(r.get(c, "")) for c in cols) + " |" for r in rows]
@@ -277,10 +276,10 @@ def main() -> None:
             if key not in cache:
                 cache[key] = run_case(label, speed, args.steps, args.fine, cache)
                 save_cache(cache, args.cache)
-            if args.clairvoyant and "J[mpc:clairvoyant]" not in cache[key]:
+            if args.clairvoyant and "J[mpc:clairvoyant-end]" not in cache[key]:
                 extra = clairvoyant_mpc(label, speed, args.steps)
                 j_star = cache[key]["j_star"]
-                for name in ("mpc:clairvoyant", "mpc:clairvoyant-economic"):
+                for name in ("mpc:clairvoyant", "mpc:clairvoyant-end"):
                     extra[f"J/J*[{name}]"] = extra[f"J[{name}]"] / j_star if j_star else math.nan
                 cache[key].update(extra)
                 save_cache(cache, args.cache)

@@ -60,44 +60,60 @@ def test_a_terminal_target_needs_a_terminal_weight_and_a_target_problem() -> Non
 
 
 @pytest.mark.slow
-def test_from_the_steady_state_the_economic_mpc_holds_it_and_the_trim_terminal_mpc_leaves_it() -> None:
+def test_from_its_steady_state_the_rotated_economic_mpc_holds_it_and_the_trim_terminal_mpc_leaves_it() -> None:
     """From the economic steady state under a known 0.1 m/s current (rudder and lateral mass, 5 periods, 2 RK4
-    sub-steps, the env problem): the MPC with the economic terminal cost plans to stay there (its cost-to-go is
-    stationary at it) and commands the steady action; with the terminal cost about the trim it plans away from it
-    (toward the trim it cannot hold), the behaviour the economic target removes."""
+    sub-steps, the env problem): with the terminal cost about it and its multiplier (``economic="rotated"``: the
+    rotated stage cost is stationary there) the plan holds it and commands the steady action; with the terminal
+    cost about the trim (which the current makes unreachable) the plan leaves it."""
     from towfish_env.control.mpc import MPCConfig
 
     cfg = MPCConfig(horizon=5, substep_budget=None, n_substeps=2, model_substeps=2, step_time_units=0.0,
                     max_cpu_time=60.0, tol=1e-10)  # fmt: skip
     known = np.full((50, 1), CURRENT)
-    plans = {}
-    for economic in (False, True):
-        mpc = ModelMPCPolicy(TOWFISH3D, "lateral", config=cfg, known_disturbances=known, economic=economic)
+    m = TOWFISH3D
+    out = {}
+    for economic in (False, "rotated"):
+        mpc = ModelMPCPolicy(m, "lateral", config=cfg, known_disturbances=known, economic=economic)
         tr, _ = mpc._transcription(SPEED)
         st = SteadyStateSolver(tr.ramp_step, tr.problem)(np.array([CURRENT]))
         assert st.success
-        m = TOWFISH3D
         tx = m.state_scale(mpc.params, SPEED)
         applied = np.zeros(m.n_input)
         applied[2] = st.node[m.n_state]  # the rudder: the lateral set's one servo
         action = mpc.act(st.node[: m.n_state] / tx, SPEED, applied)
-        nodes = mpc._plans[SPEED][0]
-        plans[economic] = (action, np.max(np.abs(nodes - st.node)), st)
-    action, drift, st = plans[True]
+        out[economic] = (action, np.max(np.abs(mpc._plans[SPEED][0] - st.node)), st)
+    action, drift, st = out["rotated"]
     assert drift < 1e-5
     np.testing.assert_allclose(action, st.action, atol=1e-5)
-    _, drift_trim, _ = plans[False]
-    assert drift_trim > 100 * max(drift, 1e-6)
+    assert out[False][1] > 100 * max(drift, 1e-6)
 
 
-def test_the_current_economic_spec_is_the_estimating_mpc_with_the_economic_terminal_cost() -> None:
-    from towfish_agents.evaluation.controllers import make_mpc3d
-    from towfish_agents.evaluation.specs import resolve_policy
+def test_period_weights_scale_each_period_and_the_terminal_cost() -> None:
+    """``period_weights``: the objective is Σ w_k cost_k + w_N · terminal, the unweighted one at w = 1 (a random
+    decision vector of a 3-period lateral problem with a terminal cost)."""
+    import casadi as ca
 
-    policy = resolve_policy("mpc3d:all:current-economic")
-    assert policy.name == "mpc3d:all:current-economic" and policy.economic and policy.estimate_disturbances
-    assert policy.problem(3.0).terminal_target
-    plain = resolve_policy("mpc3d:all:current")
-    assert not plain.economic and not plain.problem(3.0).terminal_target and plain.name == "mpc3d:all:current"
-    with pytest.raises(ValueError, match="current-economic"):
-        make_mpc3d("all", "economic")
+    from towfish_env.control.model_mpc import ModelTranscription
+
+    m = TOWFISH3D
+    n, nn = 3, 15 + 1
+    s_mat = np.eye(nn)
+    kw = dict(dt=0.1, n_substeps=1, terminal=tuple(s_mat.ravel().tolist()))
+    base = ModelProblem(m, m.default_params(), m.default_limits(), SPEED, n, "lateral", **kw)
+    plain = ModelTranscription(base)
+    weighted = ModelTranscription(ModelProblem(m, m.default_params(), m.default_limits(), SPEED, n, "lateral",
+                                               period_weights=True, **kw))  # fmt: skip
+    rng = np.random.default_rng(0)
+    w = rng.normal(scale=0.01, size=plain.w.numel())
+    node0 = rng.normal(scale=0.01, size=nn)
+    f_plain = float(ca.Function("f", [plain.w, plain.par], [plain.objective])(w, plain.parameters(node0)))
+    f_w = ca.Function("f", [weighted.w, weighted.par], [weighted.objective])
+    costs = np.array(plain._cost_fn(w, plain.parameters(node0))).ravel()
+    terminal = f_plain - costs.sum()
+    assert terminal > 0.0
+    assert float(f_w(w, weighted.parameters(node0))) == pytest.approx(f_plain, rel=1e-12)
+    weights = np.array([1.0, 0.5, 1e-6, 0.0])
+    expected = costs @ weights[:n] + 0.0 * terminal
+    assert float(f_w(w, weighted.parameters(node0, weights=weights))) == pytest.approx(expected, rel=1e-10)
+    with pytest.raises(ValueError, match="period_weights"):
+        plain.parameters(node0, weights=weights)

@@ -276,27 +276,22 @@ def make_lqr3d(actuators: str = "lateral", design: str | None = None, *, params:
 
 
 def make_mpc3d(actuators: str = "all", current: str | None = None, *, params: Any = None, limits: Any = None) -> Any:
-    """``mpc3d[:<actuators>[:current[-economic]]]``: the 6-DOF MPC (:func:`towfish_env.control.mpc3d.mpc3d_policy`,
-    the MPC of ``benchmarks/towfish3d_optimum.py``) for TowFish3D-v0 only, as ``lqr3d``; ``current``: with the
-    cross-current estimated from its one-period prediction errors; ``current-economic``: and its terminal cost about
-    that current's economic steady state."""
+    """``mpc3d[:<actuators>[:current]]``: the 6-DOF MPC (:func:`towfish_env.control.mpc3d.mpc3d_policy`, the MPC of
+    ``benchmarks/towfish3d_optimum.py``) for TowFish3D-v0 only, as ``lqr3d``; ``current``: with the cross-current
+    estimated from its one-period prediction errors."""
     from towfish_env.control.mpc3d import mpc3d_policy
     from towfish_env.models.towfish3d import TOWFISH3D
     from towfish_env.physics.dynamics3d_params import TowFish3DLimits, TowFish3DParams
 
     if actuators not in TOWFISH3D.actuator_sets:
         raise ValueError(f"mpc3d: actuators {actuators!r} not in {tuple(TOWFISH3D.actuator_sets)}")
-    if current not in (None, "current", "current-economic"):
-        raise ValueError(
-            f"mpc3d's third field is 'current' or 'current-economic' (the cross-current estimated), got {current!r}"
-        )
+    if current not in (None, "current"):
+        raise ValueError(f"mpc3d's third field is 'current' (the cross-current estimated), got {current!r}")
     if params is not None and not isinstance(params, TowFish3DParams):
         raise ValueError(f"mpc3d drives TowFish3D-v0 only (TowFish3DParams), got params of {type(params).__name__}")
     if limits is not None and not isinstance(limits, TowFish3DLimits):
         raise ValueError(f"mpc3d drives TowFish3D-v0 only (TowFish3DLimits), got limits of {type(limits).__name__}")
-    return mpc3d_policy(
-        actuators, params=params, limits=limits, current=current is not None, economic=current == "current-economic"
-    )
+    return mpc3d_policy(actuators, params=params, limits=limits, current=current == "current")
 
 
 def _spec_label(spec: str, policy: Any) -> str:
@@ -325,10 +320,9 @@ _LQR3D_FORM = (
 )
 register("lqr3d", make_lqr3d, "lqr", form=_LQR3D_FORM)
 _MPC3D_FORM = (
-    "'mpc3d[:<actuators>[:current[-economic]]]' (TowFish3D-v0 only; actuators as lqr3d, default all: the nonlinear "
-    "MPC on the 6-DOF model with the servo-path relaxation, ~1-2 s CPU per step; ':current': it estimates the "
-    "cross-current from its one-period prediction errors and plans with it; ':current-economic': and its terminal "
-    "cost is about that current's cheapest steady state)"
+    "'mpc3d[:<actuators>[:current]]' (TowFish3D-v0 only; actuators as lqr3d, default all: the nonlinear MPC on the "
+    "6-DOF model with the servo-path relaxation, ~1-2 s CPU per step; ':current': it estimates the cross-current "
+    "from its one-period prediction errors and plans with it)"
 )
 register("mpc3d", make_mpc3d, "mpc", form=_MPC3D_FORM)
 register("pretrained", make_pretrained, "learned", label=_spec_label, form="'pretrained:<name>' (a shipped agent)")

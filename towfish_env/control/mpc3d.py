@@ -1,15 +1,15 @@
 """The nonlinear MPC of TowFish3D-v0: :class:`~towfish_env.control.model_mpc.ModelMPCPolicy` on the 6-DOF model.
 
 The settings of ``benchmarks/towfish3d_optimum.py``'s grid (docs/towfish3d.md, "The MPC and J* through the model
-interface") and of the ``mpc3d[:<actuators>[:current[-economic]]]`` policy spec: the servo-path relaxation with its
+interface") and of the ``mpc3d[:<actuators>[:current]]`` policy spec: the servo-path relaxation with its
 paths held to the env's ramp (:data:`PATH_HOLD`) at :data:`ENV_PROBLEM_BELOW` m/s and above, the env problem (the
 servo ramp itself) below, every model step one env period, RK4 sub-steps by
 :class:`~towfish_env.control.mpc.MPCConfig`'s rule, the horizon below, IPOPT's caps MPCConfig's (2 s CPU per solve).
 With ``current=True`` the MPC estimates the cross-current from each period's prediction error (the model's
 disturbance, one Gauss-Newton step per period: an offset-free disturbance estimate) and plans with it held over
-the horizon; without, it plans with no current. With ``economic`` (``mpc3d:<actuators>:current-economic``) its
-terminal cost is about the economic steady state of that current (the crab the fish can hold, cheapest on the stage
-cost) instead of the trim, which under a current it cannot hold (docs/towfish3d.md).
+the horizon; without, it plans with no current. ``economic`` (not a spec: measured, docs/towfish3d.md) puts the
+terminal cost about that current's economic steady state instead of the trim; ``known_disturbances`` and
+``episode_steps`` make the MPC a reference told the current or the episode's end in advance.
 """
 
 from __future__ import annotations
@@ -63,23 +63,29 @@ def mpc3d_policy(
     params: Any = None,
     limits: Any = None,
     current: bool = False,
-    economic: bool = False,
+    economic: bool | str = False,
     known_disturbances: Any = None,
+    episode_steps: int | None = None,
 ) -> ModelMPCPolicy:
     """The 6-DOF MPC on ``actuators`` with :func:`mpc3d_config` at each observed speed, named ``mpc3d:<actuators>``
-    (``mpc3d:<actuators>:current`` with ``current``: the cross-current estimated; ``:current-economic`` with
-    ``economic`` too: the terminal cost about the current's economic steady state; module docstring).
+    (``mpc3d:<actuators>:current`` with ``current``: the cross-current estimated; module docstring). ``economic``:
+    the terminal cost about the planned current's economic steady state (``True``/``"terminal"``; ``"rotated"`` with
+    its multiplier's linear term; :class:`~towfish_env.control.model_mpc.ModelMPCPolicy`), name suffix
+    ``-economic``.
     ``known_disturbances``: the episode's current told in advance (a clairvoyant reference, not a controller;
-    :class:`~towfish_env.control.model_mpc.ModelMPCPolicy`), instead of ``current``'s estimate."""
+    :class:`~towfish_env.control.model_mpc.ModelMPCPolicy`), instead of ``current``'s estimate; ``episode_steps``: the
+    episode's length told in advance (a reference too, name suffix ``-end``)."""
     if economic and not current and known_disturbances is None:
         raise ValueError("economic needs current=True or known_disturbances (the steady state of which current?)")
     params = TOWFISH3D.default_params() if params is None else params
     policy = ModelMPCPolicy(
         TOWFISH3D, actuators, params=params, limits=limits, config=mpc3d_config(3.0, params), servo_path=True,
         config_at=lambda speed: mpc3d_config(speed, params), path_hold=PATH_HOLD, estimate_disturbances=bool(current),
-        economic=economic, known_disturbances=known_disturbances, servo_path_at=relaxed_at,
+        economic=economic, known_disturbances=known_disturbances, servo_path_at=relaxed_at, episode_steps=episode_steps,
     )  # fmt: skip
     policy.name = f"mpc3d:{actuators}" + (":current" if current else "") + ("-economic" if economic and current else "")
     if known_disturbances is not None:
         policy.name = f"mpc3d:{actuators}:clairvoyant" + ("-economic" if economic else "")
+    if episode_steps is not None:
+        policy.name += "-end"
     return policy

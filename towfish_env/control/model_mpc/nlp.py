@@ -61,6 +61,10 @@ class ModelProblem:
     With the economic steady state of the planned disturbance and its multiplier (:class:`SteadyStateSolver`) this is
     the infinite-horizon cost-to-go from s_N less the steady cost per period, to second order (the rotated cost of
     economic MPC); with s_t = λ = 0 it is the plain ½ s_Nᵀ S s_N. Needs ``terminal``."""
+    period_weights: bool = False
+    """Weights w_0 … w_{N−1} of the periods' costs and w_N of the terminal cost, parameters of the NLP (last; default
+    1): an MPC near an episode's end weights the periods past it by ~0 and drops the terminal cost (the MPC told the
+    episode's end, a reference). Exact Hessian only."""
     stop_margin: float = 1e-3
     servo_path: bool = False
     """The relaxation: the servo angles at the RK4 stage times (every half sub-step) are decision variables within
@@ -254,7 +258,10 @@ class ModelTranscription:
         nodes = ca.MX.sym("nodes", nn, n)
         acts = ca.MX.sym("acts", na, n)
         n_target = 2 * nn if problem.terminal_target else 0
-        par = ca.MX.sym("par", nn + nd * n + n_target)
+        n_weights = n + 1 if problem.period_weights else 0
+        if problem.period_weights and hessian != "exact":
+            raise ValueError("period_weights needs hessian='exact'")
+        par = ca.MX.sym("par", nn + nd * n + n_target + n_weights)
         dist = ca.reshape(par[nn : nn + nd * n], nd, n)
         prev = ca.horzcat(par[:nn], nodes[:, : n - 1])
         paths = ca.MX.sym("paths", problem.n_path, n) if problem.servo_path else None
@@ -271,17 +278,18 @@ class ModelTranscription:
                 stopped = ca.vertcat(stopped, ca.vec(tail[2]))
         defects = ca.vec(nodes - s_next)
         stopped = ca.vec(stopped)
-        objective = ca.sum2(cost)
+        weights = par[par.numel() - n_weights :] if problem.period_weights else None
+        objective = ca.sum2(cost) if weights is None else ca.dot(ca.vec(cost), weights[:n])
         terminal = 0
         if problem.terminal is not None:
             s_mat = ca.DM(np.asarray(problem.terminal, float).reshape(nn, nn))
             if problem.terminal_target:  # about the target s_t, with the steady state's multiplier λ
-                target, lam = par[nn + nd * n : 2 * nn + nd * n], par[2 * nn + nd * n :]
+                target, lam = par[nn + nd * n : nn + nd * n + nn], par[nn + nd * n + nn : nn + nd * n + 2 * nn]
                 dev = nodes[:, n - 1] - target
                 terminal = 0.5 * ca.bilin(s_mat, dev, dev) - ca.dot(lam, dev)
             else:
                 terminal = 0.5 * ca.bilin(s_mat, nodes[:, n - 1], nodes[:, n - 1])
-            objective = objective + terminal
+            objective = objective + (terminal if weights is None else weights[n] * terminal)
         self.w = ca.vertcat(ca.vec(nodes), ca.vec(acts), *([ca.vec(paths)] if paths is not None else []))
         self.g = ca.vertcat(defects, stopped, *([ca.vec(moves)] if moves is not None else []))
         self.par = par
@@ -356,7 +364,11 @@ class ModelTranscription:
         return nodes, acts
 
     def parameters(
-        self, node0: np.ndarray, dist: np.ndarray | None = None, target: tuple[np.ndarray, np.ndarray] | None = None
+        self,
+        node0: np.ndarray,
+        dist: np.ndarray | None = None,
+        target: tuple[np.ndarray, np.ndarray] | None = None,
+        weights: np.ndarray | None = None,
     ) -> np.ndarray:
         """The NLP's parameters: the initial node, the disturbances (N, n_dist) (default 0) and, with
         ``terminal_target``, the target node s_t and multiplier λ of the terminal cost (default 0, 0)."""
@@ -368,6 +380,11 @@ class ModelTranscription:
             parts += [np.asarray(s_t, float).reshape(nn), np.asarray(lam, float).reshape(nn)]
         elif target is not None:
             raise ValueError("target needs a problem with terminal_target")
+        if self.problem.period_weights:
+            w = np.ones(n + 1) if weights is None else np.asarray(weights, float).reshape(n + 1)
+            parts.append(w)
+        elif weights is not None:
+            raise ValueError("weights needs a problem with period_weights")
         return np.concatenate(parts)
 
     def violations(self, w: np.ndarray, par: np.ndarray) -> dict[str, float]:
@@ -394,10 +411,11 @@ class ModelTranscription:
         lam_w0: np.ndarray | None = None,
         lam_g0: np.ndarray | None = None,
         target: tuple[np.ndarray, np.ndarray] | None = None,
+        weights: np.ndarray | None = None,
     ) -> Solution:
         """Solve from node ``node0`` = [x̃0, δ0] and guess ``w0``; ``dist`` (N, n_dist) the known disturbances;
-        ``target`` (s_t, λ) of a ``terminal_target`` problem."""
-        par = self.parameters(node0, dist, target)
+        ``target`` (s_t, λ) of a ``terminal_target`` problem; ``weights`` (N + 1,) of a ``period_weights`` one."""
+        par = self.parameters(node0, dist, target, weights)
         fields = solve_nlp(self, par, w0, lam_w0, lam_g0)
         nodes, acts = self.unpack(fields["w"], node0)
         return Solution(nodes=nodes, actions=acts, fins=None, **fields)

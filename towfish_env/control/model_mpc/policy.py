@@ -61,8 +61,9 @@ class ModelMPCPolicy:
         path_hold: float = 0.0,
         estimate_disturbances: bool = False,
         known_disturbances: np.ndarray | None = None,
-        economic: bool = False,
+        economic: bool | str = False,
         servo_path_at: Any = None,
+        episode_steps: int | None = None,
     ) -> None:
         from towfish_env.control.mpc import MPCConfig
 
@@ -79,7 +80,15 @@ class ModelMPCPolicy:
         self.servo_path = bool(servo_path)
         self.path_hold = float(path_hold)
         self.servo_path_at = servo_path_at
-        self.economic = bool(economic)
+        if episode_steps is not None and (not isinstance(episode_steps, int) or episode_steps < 1):
+            raise ValueError(f"episode_steps must be a positive integer or None, got {episode_steps!r}")
+        self.episode_steps = episode_steps
+        """The episode's length told in advance (periods): the plan weights the periods past its end by 1e-6 and
+        drops the terminal cost when its horizon reaches the end (a reference, as ``known_disturbances``: the
+        finite-episode optimum J* knows the end; one episode at a time, counted as ``known_disturbances``)."""
+        if economic not in (False, True, "terminal", "rotated"):
+            raise ValueError(f"economic must be False, True ('terminal') or 'rotated', got {economic!r}")
+        self.economic = "terminal" if economic is True else economic
         self._steady: dict[float, SteadyState] = {}
         """speed -> the last economic steady state (the next one's warm start)."""
         self.targets: list[SteadyState] = []
@@ -105,6 +114,8 @@ class ModelMPCPolicy:
         """speed -> (node, env action, disturbance estimate) of the last step: the estimator's memory."""
         self._dist_jacobians: dict[float, ca.Function] = {}
         self._steady_solvers: dict[float, SteadyStateSolver] = {}
+        self.economic_fallbacks = 0
+        """Steps whose steady-state solve failed (the terminal cost then about the trim, :meth:`_terminal_target`)."""
         self.estimates: list[np.ndarray] = []
         """The disturbance estimate each step's plan used (``estimate_disturbances``)."""
         self.model = model
@@ -154,7 +165,7 @@ class ModelMPCPolicy:
             n_substeps=n_sub, first_dt=None if alike else cfg.dt, first_substeps=None if alike else cfg.n_substeps,
             terminal=tuple(s_mat.ravel().tolist()) if cfg.terminal_cost else None, stop_margin=cfg.rail_margin,
             servo_path=relaxed, path_hold=self.path_hold if relaxed else 0.0,
-            terminal_target=self.economic and cfg.terminal_cost,
+            terminal_target=bool(self.economic) and cfg.terminal_cost, period_weights=self.episode_steps is not None,
         )  # fmt: skip
 
     def _transcription(self, speed: float) -> tuple[ModelTranscription, np.ndarray]:
@@ -166,6 +177,14 @@ class ModelMPCPolicy:
                 self._steady_solvers[speed] = SteadyStateSolver(tr.ramp_step, problem)
             self._problems[speed] = (tr, design.gain)
         return self._problems[speed]
+
+    def _terminal_target(self, st: SteadyState, n_node: int) -> tuple[np.ndarray, np.ndarray]:
+        """(s_t, λ) of the terminal cost about the steady state ``st``: λ its multiplier with ``"rotated"``, else 0;
+        the trim (0, 0) when the steady-state solve failed."""
+        if not st.success:
+            self.economic_fallbacks += 1
+            return np.zeros(n_node), np.zeros(n_node)
+        return st.node, st.multiplier if self.economic == "rotated" else np.zeros(n_node)
 
     def steady_state(self, speed: float, dist: np.ndarray) -> SteadyState:
         """The economic steady state under the constant disturbance ``dist`` at ``speed`` (warm-started from the
@@ -225,13 +244,18 @@ class ModelMPCPolicy:
         if self.known_disturbances is not None:
             rows = np.minimum(self._step + np.arange(tr.problem.n_steps), len(self.known_disturbances) - 1)
             dist = self.known_disturbances[rows]
+        weights = None
+        if self.episode_steps is not None:  # the periods past the episode's end cost ~nothing, nor does its end
+            left = self.episode_steps - self._step
+            h = tr.problem.n_steps
+            weights = np.append(np.where(np.arange(h) < left, 1.0, 1e-6), 1.0 if left > h else 0.0)
+        if self.known_disturbances is not None or self.episode_steps is not None:
             self._step += 1
         target = None
         if tr.problem.terminal_target:  # about the steady state of the disturbance the plan ends with
             st = self.steady_state(speed, dist[-1])
             self.targets.append(st)
-            nn = tr.problem.n_node
-            target = (st.node, st.multiplier) if st.success else (np.zeros(nn), np.zeros(nn))
+            target = self._terminal_target(st, tr.problem.n_node)
         plan = self._plans.get(speed)
         lam_w = lam_g = None
         if plan is not None and np.max(np.abs(plan[0][1] - node0)) < self.config.warm_match:
@@ -242,7 +266,7 @@ class ModelMPCPolicy:
         else:
             w0 = self._cold_guess(tr, gain, node0, d_hat)
         t0, c0 = time.perf_counter(), time.thread_time()
-        sol = tr.solve(node0, w0, dist, lam_w, lam_g, target)
+        sol = tr.solve(node0, w0, dist, lam_w, lam_g, target, weights)
         self.solve_times.append(time.perf_counter() - t0)
         self.solve_cpu.append(time.thread_time() - c0)
         self.iterations.append(sol.iterations)
@@ -314,3 +338,4 @@ class ModelMPCPolicy:
         self.failure_status.clear()
         self.estimates.clear()
         self.targets.clear()
+        self.economic_fallbacks = 0
