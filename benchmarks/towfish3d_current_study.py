@@ -1,6 +1,6 @@
 """Where the 6-DOF MPC loses to J* on the cross-current step (docs/towfish3d.md, "The cross-current step").
 
-    nice python -u benchmarks/towfish3d_current_study.py --speed 3.0 --steps 100 [--horizon N] [--terminal] [--write]
+    nice python -u benchmarks/towfish3d_current_study.py --speed 3.0 --steps 100 [--controllers ...] [--write]
 
 On ``benchmarks/towfish3d_optimum.py``'s ``current0.1`` episode (0.1 m/s starboard current from 0.5 s), per
 controller, the cumulative cost −Σ r at a few times beside the same for:
@@ -10,20 +10,15 @@ controller, the cumulative cost −Σ r at a few times beside the same for:
 * **J*_causal**: the episode's optimum for a controller that learns the current one period after it starts (the
   estimate's delay): the env problem with the actions before that period fixed at 0 (what a controller at the
   trim that knows of no current does), solved from J*'s actions (zeroed there) and from the controllers' episodes,
-  replayed in the env. J*_causal − J* is what knowing the current in advance is worth; J_MPC − J*_causal is the
-  MPC's own loss (its horizon and terminal cost) and the episode's end (J*_causal knows when it comes);
+  replayed in the env. J*_causal − J* is what knowing the current in advance is worth;
 * the economic steady state of the current (:class:`towfish_env.control.model_mpc.SteadyStateSolver`, the env's
-  5 sub-steps): its cost per period, the rate every controller that holds it pays for ever;
-* V_f(end), the economic terminal cost ½ (s_N − s_s)ᵀ S (s_N − s_s) − λᵀ(s_N − s_s) of the episode's last state (S
-  the MPC's Riccati matrix): what is left to pay, beyond the steady rate, after the episode; and with
-  ``--terminal`` **J*_∞** and **J*_causal,∞**, the two optima with V_f added to the episode's cost (so they gain
-  nothing from leaving the fish off its steady state at the end), against J + V_f of each controller: the
-  comparison without the episode's end.
+  5 sub-steps): its cost per period, the rate every controller that holds it pays for ever.
 
-Controllers: ``mpc:current`` (``mpc3d:all:current``, the terminal cost about the trim), ``mpc:current-economic``
-(about the estimated current's steady state), ``clairvoyant`` and ``clairvoyant-economic`` (told the current in
-advance). ``--horizon N``: the clairvoyant ones also with N periods. ``--write``: the table to
-docs/results/towfish3d_current_study_<speed>_<steps>.md.
+Controllers (``--controllers``): ``mpc:current`` (``mpc3d:all:current``), ``clairvoyant`` (told the current in
+advance); suffixes ``-economic`` (the terminal cost about the current's economic steady state with its multiplier,
+``economic="rotated"``; ``-economic_terminal``: without it), ``-end`` (told the episode's end: ``episode_steps``),
+``:h<N>`` (N periods of horizon instead of :func:`towfish_env.control.mpc3d.mpc3d_config`'s). ``--write``: the table
+to docs/results/towfish3d_current_study_<speed>_<steps>.md.
 """
 
 from __future__ import annotations
@@ -38,11 +33,10 @@ from pathlib import Path
 
 import numpy as np
 
-from towfish_env.control.lqr_design import lqr_design
 from towfish_env.control.model_mpc import ModelTranscription, SteadyStateSolver, period_function
 from towfish_env.control.mpc3d import mpc3d_config, mpc3d_policy
 from towfish_env.control.optimum import model_problem, model_rollout
-from towfish_env.models.towfish3d import TOWFISH3D, LQR3DPolicy
+from towfish_env.models.towfish3d import LQR3DPolicy
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import towfish3d_optimum as grid  # the grid's episodes, J* and its cache
@@ -50,19 +44,10 @@ import towfish3d_optimum as grid  # the grid's episodes, J* and its cache
 CASE = "current0.1"
 
 
-def constrained_optimum(
-    ep, starts: dict[str, np.ndarray], k_info: int, terminal: tuple | None = None
-) -> tuple[float, np.ndarray, dict[str, float]]:
-    """The episode's env problem with the actions of the first ``k_info`` periods fixed at 0 (J*_causal; 0: none)
-    and, with ``terminal`` (S, s_s, λ), the terminal cost V_f about the economic steady state added (J*_∞): from
-    each start (the fixed actions zeroed), replayed in the env. (J + V_f of the best replay, its actions, each
-    start's.)"""
+def causal_optimum(ep, starts: dict[str, np.ndarray], k_info: int) -> tuple[float, np.ndarray, dict[str, float]]:
+    """J*_causal (module docstring): the env problem with the actions of the first ``k_info`` periods fixed at 0,
+    from each start (those actions zeroed), replayed in the env: (J of the best replay, its actions, each start's)."""
     problem, node0, dist = model_problem(ep, grid.J_STAR_SUBSTEPS)
-    target = None
-    if terminal is not None:
-        s_mat, s_s, lam = terminal
-        problem = dataclasses.replace(problem, terminal=tuple(s_mat.ravel().tolist()), terminal_target=True)
-        target = (s_s, lam)
     tr = ModelTranscription(problem, grid.J_STAR_OPTIONS)
     na = problem.n_act
     first = slice(tr.n_nodes_w, tr.n_nodes_w + k_info * na)
@@ -73,36 +58,27 @@ def constrained_optimum(
     for name, acts in starts.items():
         acts = np.asarray(acts, float).reshape(problem.n_steps, na).copy()
         acts[:k_info] = 0.0
-        sol = tr.solve(node0, tr.pack(tr.rollout(node0, acts, dist), acts), dist, target=target)
+        sol = tr.solve(node0, tr.pack(tr.rollout(node0, acts, dist), acts), dist)
         ro = model_rollout(ep, actions=np.clip(sol.actions, -1.0, 1.0))
-        total = ro.cost + (0.0 if terminal is None else terminal_cost(terminal, ro.nodes[-1]))
-        ok = not (ro.terminated or ro.stop_hits) and abs(total - sol.objective) <= 5e-3 * abs(sol.objective)
-        out[name] = total if ok else math.nan
-        print(f"  k_info {k_info} terminal {terminal is not None} <- {name}: NLP {sol.objective:.6g} ({sol.status}), "
-              f"replay {total:.6g}", flush=True)  # fmt: skip
-        if ok and (best is None or total < best[0]):
-            best = (total, np.clip(sol.actions, -1.0, 1.0))
+        ok = not (ro.terminated or ro.stop_hits) and abs(ro.cost - sol.objective) <= 5e-3 * abs(sol.objective)
+        out[name] = ro.cost if ok else math.nan
+        print(f"  J*_causal <- {name}: NLP {sol.objective:.6g} ({sol.status}), replay {ro.cost:.6g}", flush=True)
+        if ok and (best is None or ro.cost < best[0]):
+            best = (ro.cost, np.clip(sol.actions, -1.0, 1.0))
+        if ok and sol.success:
+            break  # one converged start is enough (every start reached the same optimum at 3 m/s over 10 s)
     if best is None:
-        raise RuntimeError("no start replayed within 0.5 % of its NLP")
+        raise RuntimeError("no start of J*_causal replayed within 0.5 % of its NLP")
     return best[0], best[1], out
-
-
-def terminal_cost(terminal: tuple, node: np.ndarray) -> float:
-    """V_f(s) = ½ (s − s_s)ᵀ S (s − s_s) − λᵀ(s − s_s) (:class:`~towfish_env.control.model_mpc.SteadyStateSolver`)."""
-    s_mat, s_s, lam = terminal
-    dev = np.asarray(node, float) - s_s
-    return float(0.5 * dev @ s_mat @ dev - lam @ dev)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--speed", type=float, default=3.0)
     ap.add_argument("--steps", type=int, default=100)
-    ap.add_argument("--horizon", type=int, default=None, help="the clairvoyant MPCs also with this many periods")
-    ap.add_argument("--controllers", nargs="+", default=["mpc:current", "mpc:current-economic", "clairvoyant",
-                                                        "clairvoyant-economic"])  # fmt: skip
+    ap.add_argument("--controllers", nargs="+", default=["mpc:current", "clairvoyant", "clairvoyant-end",
+                                                        "mpc:current-end:h40", "clairvoyant-end:h40"])  # fmt: skip
     ap.add_argument("--cache", type=Path, default=grid.ROOT / "docs" / "results" / "towfish3d_grid_cache.json")
-    ap.add_argument("--terminal", action="store_true", help="also J*_∞ and J*_causal,∞ (V_f at the end)")
     ap.add_argument("--write", action="store_true")
     a = ap.parse_args()
     import json
@@ -112,20 +88,21 @@ def main() -> None:
     _, _, dist = model_problem(ep, grid.J_STAR_SUBSTEPS)
     dist = np.asarray(dist, float).reshape(a.steps, -1)
     runs: dict[str, tuple] = {}  # name -> (rewards, actions, CPU s, failed solves, last node)
-    names = list(a.controllers) + ([f"clairvoyant-economic:h{a.horizon}"] if a.horizon else [])
+    names = list(a.controllers)
     for name in names:
-        if name.startswith("clairvoyant"):
-            policy = mpc3d_policy("all", economic="economic" in name, known_disturbances=dist)
-            if ":h" in name:
-                h = int(name.split(":h")[1])
-                cfg = mpc3d_config(a.speed)
-                policy.config_at = lambda v, h=h, cfg=cfg: dataclasses.replace(cfg, horizon=h)
-        else:
-            policy = mpc3d_policy("all", current=True, economic=name.endswith("-economic"))
+        base, _, horizon = name.partition(":h")
+        kw: dict = {"known_disturbances": dist} if base.startswith("clairvoyant") else {"current": True}
+        if "-economic" in base:
+            kw["economic"] = True if "-economic_terminal" in base else "rotated"
+        if base.endswith("-end"):
+            kw["episode_steps"] = a.steps
+        policy = mpc3d_policy("all", **kw)
+        if horizon:
+            policy.config_at = lambda v, h=int(horizon): dataclasses.replace(mpc3d_config(v), horizon=h)
         t0 = time.process_time()
         ro = model_rollout(ep, policy)
         cpu = time.process_time() - t0
-        runs[name] = (ro.rewards, ro.actions, cpu, policy.failures, ro.nodes[-1])
+        runs[name] = (ro.rewards, ro.actions, cpu, policy.failures)
         print(f"{name}: J {ro.cost:.6g} ({cpu:.0f} s CPU, {policy.failures} failed solves)", flush=True)
     cache = json.loads(a.cache.read_text()) if a.cache.exists() else {}
     kept = grid.cached_jstar(cache, CASE, a.speed, a.steps, False)
@@ -142,7 +119,7 @@ def main() -> None:
     assert abs(star.cost - kept["j_star"]) <= 1e-6 * kept["j_star"], (star.cost, kept["j_star"])
     k_info = round(ep.env_kwargs["current_time"] / 0.1) + 1
     t0 = time.process_time()
-    _, acts_causal, causal_starts = constrained_optimum(
+    _, acts_causal, causal_starts = causal_optimum(
         ep, {"jstar": star.actions} | {n: r[1] for n, r in runs.items()}, k_info
     )
     causal_cpu = time.process_time() - t0
@@ -150,27 +127,12 @@ def main() -> None:
     problem, _, _ = model_problem(ep, grid.J_STAR_SUBSTEPS)
     steady = SteadyStateSolver(period_function(problem, 0.1, grid.J_STAR_SUBSTEPS), problem)(dist[-1])
     series = {"J*": star.rewards, "J*_causal": causal.rewards} | {n: r[0] for n, r in runs.items()}
-    ends = {"J*": star.nodes[-1], "J*_causal": causal.nodes[-1]} | {n: r[4] for n, r in runs.items()}
     cpus = {"J*": kept.get("jstar_cpu_s", math.nan), "J*_causal": causal_cpu} | {n: r[2] for n, r in runs.items()}
-    n_node = problem.n_node
-    s_mat = np.zeros((n_node, n_node))
-    s_mat[:15, :15] = lqr_design(problem.params, a.speed, "all", dt=0.1, model=TOWFISH3D).riccati
-    term = (s_mat, steady.node, steady.multiplier)
-    if a.terminal:  # J*_∞ and J*_causal,∞: the episode's optimum that pays V_f for the state it ends in
-        for label, k, warm in (
-            ("J*_∞", 0, {"jstar": star.actions} | {n: r[1] for n, r in runs.items() if n.startswith("clairvoyant")}),
-            ("J*_causal,∞", k_info, {"jstar_causal": causal.actions} | {n: r[1] for n, r in runs.items()
-                                                                          if n.startswith("mpc")}),
-        ):  # fmt: skip
-            t0 = time.process_time()
-            _, acts, _ = constrained_optimum(ep, warm, k, term)
-            ro = model_rollout(ep, actions=acts)
-            series[label], ends[label], cpus[label] = ro.rewards, ro.nodes[-1], time.process_time() - t0
     times = sorted({0.5, 1.0, 2.0, 3.0, 5.0, a.steps * 0.1 - 3.0, a.steps * 0.1 - 1.0, a.steps * 0.1})
     times = [t for t in times if 0 < t <= a.steps * 0.1 + 1e-9]
     lines = [
         f"`nice python -u benchmarks/towfish3d_current_study.py --speed {a.speed} --steps {a.steps}"
-        + (f" --horizon {a.horizon}" if a.horizon else "") + (" --terminal" if a.terminal else "") + "`",
+        + " --controllers " + " ".join(names) + "`",
         f"load average at start / end: {load0} / {grid.load_average()}",
         "",
         f"`{CASE}` at {a.speed} m/s over {a.steps * 0.1:g} s. Economic steady state of the current (env's 5 "
@@ -181,17 +143,15 @@ def main() -> None:
         "",
         "Cumulative cost −Σ r up to t:",
         "",
-        "| controller | J | J/J* | J/J*_causal | V_f(end) | J + V_f | CPU s | "
-        + " | ".join(f"t = {t:g} s" for t in times) + " |",
-        "|---|---:|---:|---:|---:|---:|---:|" + "---:|" * len(times),
+        "| controller | J | J/J* | J/J*_causal | CPU s | " + " | ".join(f"t = {t:g} s" for t in times) + " |",
+        "|---|---:|---:|---:|---:|" + "---:|" * len(times),
     ]  # fmt: skip
     for name, rew in series.items():
         c = -np.cumsum(rew)
-        v_f = terminal_cost(term, ends[name])
         cells = " | ".join(f"{c[round(t / 0.1) - 1]:.4g}" for t in times)
         lines.append(
-            f"| {name} | {c[-1]:.5g} | {c[-1] / star.cost:.4f} | {c[-1] / causal.cost:.4f} | {v_f:.4g} | "
-            f"{c[-1] + v_f:.5g} | {cpus[name]:.0f} | {cells} |"
+            f"| {name} | {c[-1]:.5g} | {c[-1] / star.cost:.4f} | {c[-1] / causal.cost:.4f} | {cpus[name]:.0f} | "
+            f"{cells} |"
         )
     text = "\n".join(lines) + "\n"
     print(text)
