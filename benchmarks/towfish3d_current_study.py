@@ -110,11 +110,14 @@ def main() -> None:
         lqr = model_rollout(ep, LQR3DPolicy("all"))
         warm = {n: r[1] for n, r in runs.items()} | {"lqr3d:all": lqr.actions}
         t0 = time.process_time()
-        kept = grid.solve_jstar(CASE, a.speed, a.steps, warm, kept)
-        print(f"J* solved: {kept['j_star']:.6g} ({time.process_time() - t0:.0f} s CPU)", flush=True)
-        cache = json.loads(a.cache.read_text()) if a.cache.exists() else {}  # another run may have written it
-        cache[grid.jstar_key(CASE, a.speed, a.steps, False)] = kept
-        grid.save_cache(cache, a.cache)
+        new = grid.solve_jstar(CASE, a.speed, a.steps, warm, kept)
+        print(f"J* solved: {new['j_star']:.6g} ({time.process_time() - t0:.0f} s CPU; kept: "
+              f"{kept['j_star'] if kept else None})", flush=True)  # fmt: skip
+        if grid.keeps(kept, new):  # else the kept, lower J* stays (its actions unknown); the timeline uses the new
+            cache = json.loads(a.cache.read_text()) if a.cache.exists() else {}  # another run may have written it
+            cache[grid.jstar_key(CASE, a.speed, a.steps, False)] = new
+            grid.save_cache(cache, a.cache)
+        kept = new
     star = model_rollout(ep, actions=np.asarray(kept["actions"], float))
     assert abs(star.cost - kept["j_star"]) <= 1e-6 * kept["j_star"], (star.cost, kept["j_star"])
     k_info = round(ep.env_kwargs["current_time"] / 0.1) + 1

@@ -138,6 +138,12 @@ def solve_jstar(label: str, speed: float, steps: int, warm: dict, kept: dict | N
     return out
 
 
+def keeps(kept: dict | None, new: dict) -> bool:
+    """Whether a new J* solve may replace the kept one in the cache: it is no higher (a kept J* without actions,
+    from an earlier revision's row, stays when the new solve ends above it; nothing lower is lost)."""
+    return kept is None or new["j_star"] <= kept["j_star"] * (1.0 + 1e-9)
+
+
 def save_cache(cache: dict, path: Path) -> None:
     """Write the cache atomically (a temporary file renamed over it: an interrupted write loses nothing)."""
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -173,13 +179,14 @@ def run_case(label: str, speed: float, steps: int, fine: bool, cache: dict | Non
     beaten = kept is not None and any(row[f"J[{n}]"] < kept["j_star"] * (1 - 1e-9) for n in warm)
     if kept is None or beaten:
         try:
-            kept = solve_jstar(label, speed, steps, warm, kept)
+            new = solve_jstar(label, speed, steps, warm, kept)
         except InfeasibleEpisodeError as err:  # no start converged within the iteration cap: no J*, said so
             row.update(j_star=math.nan, j_nlp=math.nan, jstar_start=str(err))
             for name in CONTROLLERS:
                 row[f"J/J*[{name}]"] = math.nan
             return row
-        cache[key] = kept
+        if keeps(kept, new):
+            kept = cache[key] = new
         row["jstar_solved"] = "beaten by a controller: solved again" if beaten else "solved"
     else:
         row["jstar_solved"] = "kept"
