@@ -29,6 +29,15 @@ stream at 10 000 and suite_v1's >= 20 000).
 then runs every 10th checkpoint (and the last) and the LQR on ``--select-episodes`` episodes of each set from
 seed 200 000 (paired), writes ``selection.csv`` (mean J ratio to the LQR per checkpoint) and saves the checkpoint
 of the lowest ratio as best_model.zip.
+
+``--env TowFish3D-v0`` (all four inputs; the reference is the env's LQR, ``lqr3d:all``) does the same on the 6-DOF
+fish. Its episodes (``SETS_3D``) are the env: section of ``configs/ppo_3d_search.yaml`` at 3 m/s or
+``configs/ppo_residual_3d_sampling.yaml`` at 0.5 m/s (kicks3d from the straight tow) in three sets: a random
+start (heading U(±10°), roll U(±5°), the analogue of the random pitch start) with kicks3d's kicks, and from the
+straight tow kicks3d_strong-like (0.2/s, N(0, 20 deg/s)) and kicks3d-like (0.1/s, N(0, 10 deg/s)) kicks. The
+observation statistics come from the first set's episodes; the policy has no bias and ignores the speed entry.
+
+    nice python -u studies/ars_linear_scratch.py --env TowFish3D-v0 --speed 3 --out runs/ars_linear_3d_search
 """
 
 from __future__ import annotations
@@ -61,12 +70,32 @@ SETS = {
     "rest": {"initial_pitch_deg": 0.0},  # the same kicks from rest
 }
 """Episode set -> reset options."""
+SPEED_OBS_3D = 17  # TowFish3D-v0's observation: (V̄ − 1.75) / 1.25
+CONFIGS_3D = {0.5: "configs/ppo_residual_3d_sampling.yaml", 3.0: "configs/ppo_3d_search.yaml"}
+_STRAIGHT = {"initial_yaw_deg": 0.0, "initial_roll_deg": 0.0}
+SETS_3D = {
+    "attitude": {  # random start: heading U(±10°), roll U(±5°) (suite3d_v1's yaw10_roll5_kicks3d, drawn), kicks3d
+        "env_kwargs": {"initial_yaw_deg": 10.0, "initial_roll_deg": 5.0, "kick_rate": 0.1, "kick_std_deg_s": 10.0},
+        "reset_options": {},
+    },
+    "kicks3d_strong": {"env_kwargs": {"kick_rate": 0.2, "kick_std_deg_s": 20.0}, "reset_options": _STRAIGHT},
+    "kicks3d": {"env_kwargs": {"kick_rate": 0.1, "kick_std_deg_s": 10.0}, "reset_options": _STRAIGHT},
+}
+"""TowFish3D-v0's episode sets -> the config's env_kwargs they override and their reset options."""
+
+
+def episode_sets(env_id: str, env_kwargs: dict) -> list[tuple[dict, dict]]:
+    """(env_kwargs, reset options) of every training episode set; the first one's episodes give the statistics."""
+    if env_id == "TowFish-v0":
+        return [(dict(env_kwargs), options) for options in SETS.values()]
+    return [({**env_kwargs, **s["env_kwargs"]}, dict(s["reset_options"])) for s in SETS_3D.values()]
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--env", default="TowFish-v0", choices=["TowFish-v0", "TowFish3D-v0"])
     p.add_argument("--speed", type=float, required=True, choices=sorted(CONFIGS))
-    p.add_argument("--config", help="the PPO config whose env: section sets the episodes (default: by speed)")
+    p.add_argument("--config", help="the PPO config whose env section sets the episodes (default: by env and speed)")
     p.add_argument("--out", required=True)
     p.add_argument("--episodes", type=int, default=8, help="episodes per set per iteration")
     p.add_argument("--directions", type=int, default=16)
@@ -87,36 +116,49 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--select-episodes", type=int, default=60)
     args = p.parse_args(argv)
 
+    from towfish_agents.common.config import read_yaml
+
+    three_d = args.env == "TowFish3D-v0"
+    config_path = Path(args.config or (CONFIGS_3D if three_d else CONFIGS)[args.speed])
+    config = read_yaml(config_path)
+    if config.get("env_id", "TowFish-v0") != args.env:
+        raise ValueError(f"{config_path}: env_id is {config.get('env_id', 'TowFish-v0')!r}, not --env {args.env!r}")
+    env_kwargs = dict(config["env_kwargs" if three_d else "env"])
+    if float(env_kwargs["speed"]) != args.speed:
+        raise ValueError(f"{config_path}: env speed is {env_kwargs['speed']}, not --speed {args.speed}")
+    sets = episode_sets(args.env, env_kwargs)
     import torch
 
     torch.set_num_threads(1)
-    from towfish_agents.common.config import read_yaml
-
-    config_path = Path(args.config or CONFIGS[args.speed])
-    env_kwargs = dict(read_yaml(config_path)["env"])
-    if float(env_kwargs["speed"]) != args.speed:
-        raise ValueError(f"{config_path}: env.speed is {env_kwargs['speed']}, not --speed {args.speed}")
     out = Path(args.out)
     template = out / "template"
     if not (template / "best_model.zip").is_file():
+        stats_kwargs, stats_options = sets[0]
+        stats_seeds = [STATS_SEED + i for i in range(STATS_EPISODES)]
         mean, var = random_action_stats(
-            "TowFish-v0", env_kwargs, [STATS_SEED + i for i in range(STATS_EPISODES)], action_seed=0, about_zero=True
+            args.env, stats_kwargs, stats_seeds, stats_options, action_seed=0, about_zero=True
         )
         header = (
             "# A plain linear policy (no controller in it) trained from θ = 0 by ARS (studies/ars_linear_scratch.py);\n"
             f"# observation statistics (about zero) of {STATS_EPISODES} random-action episodes (seeds {STATS_SEED}+), "
             f"episodes of {config_path}.\n"
         )
-        write_template(template, "TowFish-v0", env_kwargs, mean, var, header=header)
+        write_template(template, args.env, env_kwargs, mean, var, header=header)
     model, mean, std, clip = read_template(template)
     rollouts = [
         (
             LinearPolicyRollout(
-                env_kwargs, mean, std, clip, reset_options=options, absorbing_failure=args.absorbing_failure
+                kwargs,
+                mean,
+                std,
+                clip,
+                env_id=args.env,
+                reset_options=options,
+                absorbing_failure=args.absorbing_failure,
             ),
             args.episodes,
         )
-        for options in SETS.values()
+        for kwargs, options in sets
     ]
     n_act, n_obs = model.policy.action_net.weight.shape
     cfg = ARSConfig(
@@ -133,7 +175,7 @@ def main(argv: list[str] | None = None) -> int:
         **vars(args),
         "config": str(config_path),
         "env_kwargs": env_kwargs,
-        "sets": SETS,
+        "sets": SETS_3D if three_d else SETS,
         "seed_start": SEED_START,
         "stats": {"seed": STATS_SEED, "episodes": STATS_EPISODES, "action_seed": 0, "about_zero": True},
     }
@@ -146,7 +188,7 @@ def main(argv: list[str] | None = None) -> int:
 
     trainable = np.ones((n_act, n_obs + 1), dtype=bool)
     trainable[:, -1] = False  # no bias: a = clip(W obs_n), zero at trim (obs is the error from trim, μ = 0)
-    trainable[:, SPEED_OBS] = False  # the speed is constant in a one-speed env: a second bias
+    trainable[:, SPEED_OBS_3D if three_d else SPEED_OBS] = False  # the speed is constant in a one-speed env: a bias
     train_ars(rollouts, np.zeros((n_act, n_obs + 1)), cfg, SEED_START, out, on_iteration, trainable)
     return 0
 
