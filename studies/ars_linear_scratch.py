@@ -51,8 +51,9 @@ from pathlib import Path
 import numpy as np
 
 from towfish_agents.training.ars import (
-    ARSConfig,
     LinearPolicyRollout,
+    add_ars_arguments,
+    ars_config,
     random_action_stats,
     read_template,
     save_run,
@@ -98,13 +99,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--config", help="the PPO config whose env section sets the episodes (default: by env and speed)")
     p.add_argument("--out", required=True)
     p.add_argument("--episodes", type=int, default=8, help="episodes per set per iteration")
-    p.add_argument("--directions", type=int, default=16)
-    p.add_argument("--top", type=int, default=8)
-    p.add_argument("--step", type=float, default=0.02)
-    p.add_argument("--noise", type=float, default=0.03)
-    p.add_argument("--iterations", type=int, default=400)
-    p.add_argument("--max-wall-s", type=float, default=1800.0)
-    p.add_argument("--seed", type=int, default=0)
+    add_ars_arguments(p, step=0.02, iterations=400, max_wall_s=1800.0)
     p.add_argument("--objective", choices=["return", "log_cost"], default="log_cost", help="ARSConfig.objective")
     p.add_argument(
         "--absorbing-failure",
@@ -112,8 +107,6 @@ def main(argv: list[str] | None = None) -> int:
         default=True,
         help="train on returns where a failure keeps paying its last step's reward to the end (LinearPolicyRollout)",
     )
-    p.add_argument("--select", type=int, default=0, help="model selection on every N-th checkpoint (0: train)")
-    p.add_argument("--select-episodes", type=int, default=60)
     args = p.parse_args(argv)
 
     from towfish_agents.common.config import read_yaml
@@ -161,16 +154,7 @@ def main(argv: list[str] | None = None) -> int:
         for kwargs, options in sets
     ]
     n_act, n_obs = model.policy.action_net.weight.shape
-    cfg = ARSConfig(
-        n_directions=args.directions,
-        top_b=args.top,
-        step_size=args.step,
-        noise=args.noise,
-        iterations=args.iterations,
-        seed=args.seed,
-        max_wall_s=args.max_wall_s,
-        objective=args.objective,
-    )
+    cfg = ars_config(args, objective=args.objective)
     extra = {
         **vars(args),
         "config": str(config_path),

@@ -22,7 +22,14 @@ from pathlib import Path
 
 import numpy as np
 
-from towfish_agents.training.ars import ARSConfig, LinearResidualRollout, read_template, save_run, train_ars
+from towfish_agents.training.ars import (
+    LinearResidualRollout,
+    add_ars_arguments,
+    ars_config,
+    read_template,
+    save_run,
+    train_ars,
+)
 
 SEED_START = 100_000
 SELECTION_SEED = 200_000  # model selection's episodes: disjoint from training (100 000 + 24 per iteration)
@@ -37,15 +44,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--template", required=True, help="a linear-residual PPO run (net_arch pi: []) at 0.5 m/s")
     p.add_argument("--out", required=True)
     p.add_argument("--episodes", type=int, default=16, help="episodes per scenario per iteration")
-    p.add_argument("--directions", type=int, default=16)
-    p.add_argument("--top", type=int, default=8)
-    p.add_argument("--step", type=float, default=0.01)
-    p.add_argument("--noise", type=float, default=0.03)
-    p.add_argument("--iterations", type=int, default=150)
-    p.add_argument("--max-wall-s", type=float, default=900.0)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--select", type=int, default=0, help="model selection on every N-th checkpoint (0: train)")
-    p.add_argument("--select-episodes", type=int, default=60)
+    add_ars_arguments(p, step=0.01, iterations=150, max_wall_s=900.0)
     args = p.parse_args(argv)
 
     import torch
@@ -63,15 +62,7 @@ def main(argv: list[str] | None = None) -> int:
         for kicks in SCENARIOS.values()
     ]
     n_act, n_obs = model.policy.action_net.weight.shape
-    cfg = ARSConfig(
-        n_directions=args.directions,
-        top_b=args.top,
-        step_size=args.step,
-        noise=args.noise,
-        iterations=args.iterations,
-        seed=args.seed,
-        max_wall_s=args.max_wall_s,
-    )
+    cfg = ars_config(args)
     out = Path(args.out)
     extra = {"template": str(template), "env_kwargs": env_kwargs, "scenarios": SCENARIOS, "seed_start": SEED_START}
     extra.update(vars(args))

@@ -36,6 +36,7 @@ pickle and config, the layout ``towfish evaluate --policy runs/<run>`` loads.
 
 from __future__ import annotations
 
+import argparse
 import csv
 import json
 import shutil
@@ -51,6 +52,8 @@ __all__ = [
     "ARSConfig",
     "LinearPolicyRollout",
     "LinearResidualRollout",
+    "add_ars_arguments",
+    "ars_config",
     "ars_update",
     "random_action_stats",
     "read_template",
@@ -254,6 +257,35 @@ class ARSConfig:
     """What ARS climbs: ``"return"`` (the mean episode return −J, the paper's) or ``"log_cost"`` (minus the mean
     over the batch of log J per episode: every episode's relative change counts alike, so one failing
     episode's J of thousands does not drown the others; the log still reports the mean J)."""
+
+
+def add_ars_arguments(parser: argparse.ArgumentParser, step: float, iterations: int, max_wall_s: float) -> None:
+    """The ARS study scripts' shared options: :class:`ARSConfig`'s fields, the seed and the model selection
+    (``--select`` every N-th checkpoint, ``--select-episodes``); ``step``, ``iterations`` and ``max_wall_s`` are
+    the script's defaults."""
+    parser.add_argument("--directions", type=int, default=16)
+    parser.add_argument("--top", type=int, default=8)
+    parser.add_argument("--step", type=float, default=step)
+    parser.add_argument("--noise", type=float, default=0.03)
+    parser.add_argument("--iterations", type=int, default=iterations)
+    parser.add_argument("--max-wall-s", type=float, default=max_wall_s)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--select", type=int, default=0, help="model selection on every N-th checkpoint (0: train)")
+    parser.add_argument("--select-episodes", type=int, default=60)
+
+
+def ars_config(args: argparse.Namespace, **fields: Any) -> ARSConfig:
+    """The :class:`ARSConfig` of options added by :func:`add_ars_arguments` (``fields``: the others, e.g. objective)."""
+    return ARSConfig(
+        n_directions=args.directions,
+        top_b=args.top,
+        step_size=args.step,
+        noise=args.noise,
+        iterations=args.iterations,
+        seed=args.seed,
+        max_wall_s=args.max_wall_s,
+        **fields,
+    )
 
 
 def train_ars(
