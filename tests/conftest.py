@@ -64,6 +64,20 @@ step_single("TowFishWaves-v2", cable="moordyn")  # its fish kernels (the lines a
 }
 
 
+def episode_return(env, policy, seed: int | None = None, options: dict | None = None) -> float:
+    """Undiscounted return of one episode of ``env`` (then closed) under a stateless ``policy`` (SB3's
+    ``predict`` on raw observations), reset with ``seed`` and ``options``: the replay the tests compare
+    logged or batched returns with."""
+    obs, _ = env.reset(seed=seed, options=options)
+    total, done = 0.0, False
+    while not done:
+        obs, reward, terminated, truncated, _ = env.step(policy.predict(obs)[0])
+        total += reward
+        done = terminated or truncated
+    env.close()
+    return total
+
+
 def assert_same_stateful_predictions(first, second, obs):
     """``first`` and ``second`` (stateful policies) predict the batches ``obs`` (steps, envs, n_obs) step by step,
     each on its own recurrent state, episodes starting at step 0: the same actions and states at every step.

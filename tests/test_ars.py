@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import yaml
+from conftest import episode_return
 
 from towfish_agents.training.ars import LinearResidualRollout, ars_update, save_run
 
@@ -193,15 +194,7 @@ def _episode_return(policy, seed, kwargs=V0_KWARGS):
 
     import towfish_env  # noqa: F401
 
-    env = gym.make("TowFish-v0", **kwargs)
-    obs, _ = env.reset(seed=seed)
-    total, done = 0.0, False
-    while not done:
-        obs, reward, terminated, truncated, _ = env.step(policy.predict(obs)[0])
-        total += reward
-        done = terminated or truncated
-    env.close()
-    return total
+    return episode_return(gym.make("TowFish-v0", **kwargs), policy, seed)
 
 
 @pytest.mark.slow  # the LQR design and the numba warm-up
@@ -355,11 +348,5 @@ def test_shipped_linear_agent_replays_its_suite_episodes(name, speed, folder):
             continue
         seed = template["seed_start"]
         env = gym.make("TowFish-v0", speed=speed, actuators="both", **template["env_kwargs"])
-        obs, _ = env.reset(seed=seed, options=template["reset_options"])
-        total, done = 0.0, False
-        while not done:
-            obs, reward, terminated, truncated, _ = env.step(agent.predict(obs)[0])
-            total += reward
-            done = terminated or truncated
-        env.close()
+        total = episode_return(env, agent, seed, template["reset_options"])
         np.testing.assert_allclose(-total, recorded[(template["id"], seed)], rtol=1e-5)

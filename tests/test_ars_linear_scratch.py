@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import episode_return
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "studies"))
@@ -76,12 +77,5 @@ def test_towfish3d_run_from_zero_is_a_plain_linear_policy_that_replays(tmp_path,
     seed = 200_001
     expected = rollout.returns(theta32[None], [seed])[0, 0]
     rollout.close()
-    env = gym.make("TowFish3D-v0", **kwargs)
-    obs, _ = env.reset(seed=seed, options=options)
-    total, done = 0.0, False
-    while not done:
-        obs, reward, terminated, truncated, _ = env.step(agent.predict(obs)[0])
-        total += reward
-        done = terminated or truncated
-    env.close()
+    total = episode_return(gym.make("TowFish3D-v0", **kwargs), agent, seed, options)
     np.testing.assert_allclose(total, expected, rtol=1e-6)

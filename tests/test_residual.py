@@ -8,6 +8,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import yaml
+from conftest import episode_return
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import DummyVecEnv
 
@@ -167,15 +168,7 @@ def test_loader_reproduces_the_eval_callback(run):
     assert len(evaluations["results"]) == 1  # so best_model.zip holds the evaluated weights
 
     def replay(policy) -> float:
-        env = gym.make("TowFish-v0", **cfg.env_kwargs())
-        obs, _ = env.reset(seed=cfg.eval_seed)
-        total, done = 0.0, False
-        while not done:
-            obs, reward, terminated, truncated, _ = env.step(policy.predict(obs)[0])
-            total += reward
-            done = terminated or truncated
-        env.close()
-        return total
+        return episode_return(gym.make("TowFish-v0", **cfg.env_kwargs()), policy, cfg.eval_seed)
 
     logged = float(evaluations["results"][0][0])
     assert replay(load_trained(run, which="best")) == pytest.approx(logged, rel=1e-5)

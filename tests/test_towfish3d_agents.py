@@ -9,6 +9,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import yaml
+from conftest import episode_return
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import DummyVecEnv
 
@@ -116,15 +117,7 @@ def test_smoke_run_trains_and_replays_its_evaluation(run):
     assert policy.env_id == "TowFish3D-v0" and policy.env_kwargs["speed"] == 0.5
 
     def replay(controller) -> float:
-        env = policy.make_env()
-        obs, _ = env.reset(seed=cfg.eval_seed)
-        total, done = 0.0, False
-        while not done:
-            obs, reward, terminated, truncated, _ = env.step(controller.predict(obs)[0])
-            total += reward
-            done = terminated or truncated
-        env.close()
-        return total
+        return episode_return(policy.make_env(), controller, cfg.eval_seed)
 
     logged = float(evaluations["results"][-1][0])
     assert replay(policy) == pytest.approx(logged, rel=1e-5)
