@@ -46,6 +46,16 @@ def test_lqr3d_schedule_refuses_bad_grids_and_speeds_outside_it() -> None:
 
 
 # --- the model hooks and the generic period -----------------------------------------------------------------------
+def test_lqr3d_batch_action_is_predict_for_batches_at_one_speed_and_at_several() -> None:
+    policy = LQR3DPolicy("all")
+    rng = np.random.default_rng(3)
+    obs = rng.uniform(-0.3, 0.3, (16, TOWFISH3D.n_obs)).astype(np.float32)
+    obs[:, 17] = 0.6  # one speed: one gain product
+    np.testing.assert_allclose(policy.batch_action(obs), policy.predict(obs)[0], rtol=0, atol=1e-6)
+    obs[::2, 17] = -0.4  # two speeds: predict's per-row products
+    np.testing.assert_array_equal(policy.batch_action(obs), policy.predict(obs)[0])
+
+
 def test_model_hooks_of_the_6dof_model_and_the_defaults() -> None:
     rates = (LIMITS.longitudinal.fin_rate_deg_s, LIMITS.rudder_rate_deg_s)
     assert TOWFISH3D.servo_rates(LIMITS) == {0: math.radians(rates[0]), 2: math.radians(rates[1])}

@@ -159,18 +159,11 @@ class LinearPolicyRollout:
         self._envs.clear()
 
     def controller_action(self, controller: Any, obs: np.ndarray) -> np.ndarray:
-        """A controller's action for a batch of raw observations (TowFish3D-v0's LQR: one gain product when
-        the rows share a speed)."""
+        """A controller's action for a batch of raw observations (TowFish3D-v0's LQR: its batch_action, one gain
+        product when the rows share a speed)."""
         if self.env_id != "TowFish3D-v0":
             return controller.predict(obs)[0]
-        from towfish_env.models.towfish3d import TOWFISH3D
-
-        decoded = TOWFISH3D.decode_obs(controller.params, controller.limits, obs)
-        speeds = np.asarray(decoded.speed, dtype=float)
-        if not np.all(speeds == speeds[0]):
-            return controller.predict(obs)[0]
-        u = -np.asarray(decoded.x) @ controller.gain(float(speeds[0])).T
-        return np.clip(u[:, controller.cols] / controller._high[controller.cols], -1.0, 1.0).astype(np.float32)
+        return controller.batch_action(obs)
 
     def base_action(self, obs: np.ndarray) -> np.ndarray:
         """The residual's controller's action for a batch of raw observations."""

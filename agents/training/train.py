@@ -30,6 +30,7 @@ from typing import Any
 
 import yaml
 
+from towfish_agents.common.algos import algo_class  # re-exported: the class of a config's algo
 from towfish_agents.common.config import ConfigError, TrainConfig, count_arg, load_config
 from towfish_agents.common.run_folder import (
     RUN_FILES,
@@ -247,13 +248,6 @@ def sb3_kwargs(cfg: TrainConfig) -> dict[str, Any]:
     if policy_kwargs and "activation_fn" in policy_kwargs:
         policy_kwargs["activation_fn"] = _activation(policy_kwargs["activation_fn"], cfg.algo)
     return kwargs
-
-
-def algo_class(algo: str):
-    """The SB3 (or SBX) class of a config's ``algo`` (:func:`towfish_agents.common.algos.algo_class`)."""
-    from towfish_agents.common import algos
-
-    return algos.algo_class(algo)
 
 
 # ---------------------------------------------------------------------------------------------

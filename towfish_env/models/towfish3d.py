@@ -340,3 +340,14 @@ class LQR3DPolicy:
         u = np.stack([-self.gain(v) @ x for x, v in zip(decoded.x, decoded.speed, strict=True)])
         action = np.clip(u[:, self.cols] / self._high[self.cols], -1.0, 1.0).astype(np.float32)
         return (action if obs.ndim == 2 else action[0]), state
+
+    def batch_action(self, observation: np.ndarray) -> np.ndarray:
+        """:meth:`predict`'s actions for a batch (n, n_obs) of raw observations, for batched rollouts: rows at one
+        speed take one gain product (X Kᵀ, equal to predict's per-row K x to rounding), rows at different speeds
+        predict's per-row products."""
+        decoded = TOWFISH3D.decode_obs(self.params, self.limits, observation)
+        speeds = np.asarray(decoded.speed, dtype=float)
+        if not np.all(speeds == speeds[0]):
+            return self.predict(observation)[0]
+        u = -np.asarray(decoded.x) @ self.gain(float(speeds[0])).T
+        return np.clip(u[:, self.cols] / self._high[self.cols], -1.0, 1.0).astype(np.float32)
