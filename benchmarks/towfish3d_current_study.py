@@ -26,7 +26,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
-import os
 import sys
 import time
 from pathlib import Path
@@ -160,9 +159,9 @@ def main() -> None:
     print(text)
     if a.write:
         out = grid.ROOT / "docs" / "results" / f"towfish3d_current_study_{a.speed:g}_{a.steps}.md"
-        tmp = out.with_suffix(".tmp")
-        tmp.write_text(text)
-        os.replace(tmp, out)
+        from towfish_agents.common.run_folder import write_text_atomic
+
+        write_text_atomic(out, text)
         print(f"wrote {out}")
 
 

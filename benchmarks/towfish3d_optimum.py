@@ -146,10 +146,10 @@ def keeps(kept: dict | None, new: dict) -> bool:
 
 def save_cache(cache: dict, path: Path) -> None:
     """Write the cache atomically (a temporary file renamed over it: an interrupted write loses nothing)."""
+    from towfish_agents.common.run_folder import write_text_atomic
+
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(cache, indent=1, default=float))
-    os.replace(tmp, path)
+    write_text_atomic(path, json.dumps(cache, indent=1, default=float))
 
 
 def run_case(label: str, speed: float, steps: int, fine: bool, cache: dict | None = None) -> dict:

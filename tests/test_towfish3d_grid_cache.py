@@ -36,4 +36,4 @@ def test_a_new_mpc_revision_reuses_the_episodes_lowest_jstar(tmp_path) -> None:
     import json
 
     assert json.loads(path.read_text())[grid.jstar_key("current0.1", 3.0, 100, False)]["j_star"] == 7.9
-    assert not list(tmp_path.glob("*.tmp"))
+    assert [p.name for p in tmp_path.iterdir()] == ["cache.json"]  # no temporary file left beside it

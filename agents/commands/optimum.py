@@ -20,7 +20,6 @@ from __future__ import annotations
 import argparse
 import csv
 import json
-import os
 import sys
 import time
 from pathlib import Path
@@ -101,10 +100,10 @@ def load_cache(path: Path, must_exist: bool = False, flag: str = "--cache") -> d
 
 
 def _save(path: Path, data: dict) -> None:
+    from towfish_agents.common.run_folder import write_text_atomic
+
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(data, indent=1, sort_keys=True))
-    os.replace(tmp, path)  # atomic: an interrupted run never leaves a half-written cache
+    write_text_atomic(path, json.dumps(data, indent=1, sort_keys=True))  # an interrupted run never half-writes it
 
 
 class _Passive:
